@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from navprobe.drawing.frames import save_png, tile
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.fss import sample_candidates
 from navprobe.mapping.occupancy import OccupancyMap
@@ -34,7 +35,6 @@ from navprobe.memory.retrieval import Retriever
 from navprobe.perception.detector import SensorDetector
 from navprobe.perception.panorama import capture_panorama
 from navprobe.sim.episodes import iter_episodes
-from navprobe.viz.frames import save_png, tile
 
 CATEGORIES = ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa", "table", "desk")
 

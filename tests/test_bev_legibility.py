@@ -14,6 +14,7 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
 from navprobe.core.camera import CameraConfig
+from navprobe.drawing.marks import labelled_square, numbered_circle
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.overlays import (
     BEV_CIRCLE_PX,
@@ -28,7 +29,6 @@ from navprobe.reasoning.config import BackendConfig, RoleConfig
 from navprobe.reasoning.openai_reasoner import OpenAIReasoner
 from navprobe.reasoning.roles import ROLES
 from navprobe.sim.episodes import iter_episodes
-from navprobe.viz.draw import labelled_square, numbered_circle
 
 
 def _ink_height(img: np.ndarray, ink: tuple[int, int, int]) -> int:

@@ -1,13 +1,29 @@
-"""The agent never sees privileged information: agent-side packages import no simulator."""
+"""The layers of ARCHITECTURE.md hold: agent-side packages import no simulator, and no
+package imports one above it. Each rule is checked twice: by importing every module of
+the lower packages in a fresh interpreter (what actually gets loaded), and by reading
+their source for every import, those inside functions included (what could get loaded)."""
 
 from __future__ import annotations
 
+import ast
 import json
 import subprocess
 import sys
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
 
 AGENT_SIDE = ("agent", "reasoning", "memory", "mapping", "perception")
 PRIVILEGED = ("navprobe.sim", "navprobe.envs.builtin", "navprobe.episodes", "navprobe.eval")
+
+# (packages below, the packages above them they must not import, modules the walk must see)
+LAYER_RULES = {
+    "agent side imports no simulator": (AGENT_SIDE, PRIVILEGED, 3),
+    "viz imports no evaluation or cli": (("viz",), ("navprobe.eval", "navprobe.cli"), 10),
+    "memory and mapping import no viz": (("memory", "mapping"), ("navprobe.viz",), 10),
+}
 
 PROBE = """
 import importlib, json, pkgutil, sys
@@ -19,22 +35,12 @@ for sub in {subs!r}:
     except ModuleNotFoundError:
         continue
     names.append(pkg.__name__)
-    for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+    for m in pkgutil.walk_packages(getattr(pkg, "__path__", []), pkg.__name__ + "."):
         importlib.import_module(m.name)
         names.append(m.name)
 leaked = sorted(n for n in sys.modules if n.startswith({bad!r}))
 print(json.dumps({{"modules": names, "leaked": leaked}}))
 """
-
-
-def test_agent_side_modules_do_not_import_the_simulator():
-    result = _probe(AGENT_SIDE, PRIVILEGED)
-    assert len(result["modules"]) >= 3, result  # the check saw real modules
-    assert result["leaked"] == [], f"agent-side code imported privileged modules: {result}"
-
-
-def test_the_probe_detects_a_leak():
-    assert "navprobe.sim" in _probe(("sim",), ("navprobe.sim",))["leaked"]
 
 
 def _probe(subs: tuple[str, ...], bad: tuple[str, ...]) -> dict:
@@ -43,7 +49,82 @@ def _probe(subs: tuple[str, ...], bad: tuple[str, ...]) -> dict:
     return json.loads(out.stdout)
 
 
-def test_viz_imports_nothing_from_the_evaluation_layer_above_it():
-    result = _probe(("viz",), ("navprobe.eval", "navprobe.cli"))
-    assert len(result["modules"]) >= 10, result  # viz and viz.html were walked
-    assert result["leaked"] == [], f"viz imported a layer above it: {result}"
+@pytest.mark.parametrize("rule", sorted(LAYER_RULES))
+def test_no_package_loads_a_layer_above_it(rule):
+    subs, bad, min_modules = LAYER_RULES[rule]
+    result = _probe(subs, bad)
+    assert len(result["modules"]) >= min_modules, result  # the check saw real modules
+    assert result["leaked"] == [], f"{rule}: {result['leaked']}"
+
+
+@pytest.mark.parametrize("rule", sorted(LAYER_RULES))
+def test_no_package_names_a_layer_above_it_even_inside_a_function(rule):
+    subs, bad, min_modules = LAYER_RULES[rule]
+    graph = import_graph()
+    below = [m for m in graph if any(_within(m, "navprobe." + s) for s in subs)]
+    assert len(below) >= min_modules, below
+    wrong = sorted(f"{m} -> {d}" for m in below for d in graph[m] if _in_any(d, bad))
+    assert wrong == [], f"{rule}: {wrong}"
+
+
+def test_the_probe_detects_a_leak():
+    assert "navprobe.sim" in _probe(("sim",), ("navprobe.sim",))["leaked"]
+
+
+@pytest.mark.parametrize("rule", sorted(LAYER_RULES))
+def test_each_forbidden_layer_exists_so_a_rule_can_fail(rule):
+    """A misspelt layer name would make its rule pass vacuously."""
+    _, bad, _ = LAYER_RULES[rule]
+    graph = import_graph()
+    for b in bad:
+        assert any(_within(m, b) for m in graph), f"{rule}: no module {b}"
+        assert b in _probe((b.removeprefix("navprobe."),), (b,))["leaked"]
+
+
+def test_the_source_reader_sees_an_import_inside_a_function(tmp_path):
+    pkg = tmp_path / "navprobe" / "low"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    source = "def f():\n    from navprobe.viz.thing import x\n    from . import y\n"
+    (pkg / "mod.py").write_text(source)
+    graph = import_graph(tmp_path)
+    assert graph["navprobe.low.mod"] == {"navprobe.viz.thing", "navprobe.low"}
+
+
+# -- reading imports from source -------------------------------------------------------
+
+
+def import_graph(src: Path = SRC) -> dict[str, set[str]]:
+    """Every module under `src`/navprobe and the navprobe modules its source imports,
+    anywhere in the file (relative imports resolved)."""
+    graph: dict[str, set[str]] = {}
+    for path in sorted((src / "navprobe").rglob("*.py")):
+        parts = list(path.relative_to(src).with_suffix("").parts)
+        is_package = parts[-1] == "__init__"
+        if is_package:
+            parts = parts[:-1]
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = parts if is_package else parts[:-1]
+                    base = base[: len(base) - node.level + 1]
+                    name = ".".join([*base, *([node.module] if node.module else [])])
+                else:
+                    name = node.module or ""
+                names = [name]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            deps.update(n for n in names if _within(n, "navprobe"))
+        graph[".".join(parts)] = deps
+    return graph
+
+
+def _in_any(name: str, packages: tuple[str, ...]) -> bool:
+    return any(_within(name, p) for p in packages)
+
+
+def _within(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")

@@ -12,10 +12,10 @@ import pytest
 from PIL import Image
 
 from navprobe.cli.oracle import EXECUTED, ZONE
+from navprobe.drawing.frames import depth_to_rgb
 from navprobe.episodes import load_episode
 from navprobe.sim.house import HouseSpec, generate_house
 from navprobe.sim.plan_image import PlanPainter
-from navprobe.viz.frames import depth_to_rgb
 
 NAVPROBE = Path(sys.executable).with_name("navprobe")
 W, H = 160, 90

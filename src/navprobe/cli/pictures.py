@@ -7,9 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
+from navprobe.drawing.frames import (
+    depth_colour_bar,
+    depth_to_rgb,
+    ids_to_rgb,
+    labelled,
+    save_png,
+    tile,
+)
 from navprobe.perception.panorama import VIEW_NAMES
 from navprobe.sim.plan_image import PlanPainter
-from navprobe.viz.frames import depth_colour_bar, depth_to_rgb, ids_to_rgb, labelled, save_png, tile
 
 
 def save_panorama(sim, out: Path, stem: str) -> list[Path]:

@@ -26,11 +26,11 @@ from skimage.draw import polygon
 from navprobe.core.camera import backproject
 from navprobe.core.geometry import Pose, forward_vector
 from navprobe.core.observation import View
+from navprobe.drawing.marks import polyline
 from navprobe.mapping.config import MapConfig
 from navprobe.mapping.frontiers import find_frontiers
 from navprobe.mapping.grid import FloorGrid
 from navprobe.mapping.rays import swept_cells
-from navprobe.viz.draw import polyline
 
 UNEXPLORED, FREE, OBSTACLE = (128, 128, 128), (235, 235, 228), (45, 45, 50)
 FRONTIER, AGENT = (0, 170, 210), (220, 30, 30)

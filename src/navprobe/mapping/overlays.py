@@ -21,11 +21,11 @@ import cv2
 import numpy as np
 
 from navprobe.core.observation import View
+from navprobe.drawing.marks import labelled_box, labelled_square, numbered_circle, polyline
 from navprobe.mapping.config import FssConfig
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.visibility import visible_pixels
-from navprobe.viz.draw import labelled_box, labelled_square, numbered_circle, polyline
 
 VIEW_CIRCLE_PX = 14  # circle radius on a 960-pixel-wide view; scaled with the width
 MIN_CIRCLE_PX = 8

@@ -18,10 +18,10 @@ import numpy as np
 
 from navprobe.core.camera import project
 from navprobe.core.geometry import Pose, wrap_angle
+from navprobe.drawing.frames import tile
+from navprobe.drawing.marks import caption, labelled_box, labelled_square, numbered_circle, polyline
 from navprobe.memory.graph import DIRECTIONS, EpisodicGraph, Landmark, PlaceNode, TransitionEdge
 from navprobe.memory.records import RecordStore
-from navprobe.viz.draw import caption, labelled_box, labelled_square, numbered_circle, polyline
-from navprobe.viz.frames import tile
 
 PATH_COLOR = (255, 40, 200)
 PATH_WIDTH = {1: 1, 2: 3}  # pixels: hidden, visible

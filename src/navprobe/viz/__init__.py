@@ -1,1 +1,4 @@
-"""Pictures for people: frame colourisation, contact sheets, maps and reports."""
+"""Pictures for people: episode and run reports (HTML pages, plots, video, tables).
+
+The image primitives they draw with (markers, labels, colourisation, tiled sheets) live
+below, in `navprobe.drawing`, shared with memory and mapping."""

@@ -14,8 +14,8 @@ import cv2
 import numpy as np
 from PIL import Image
 
-from navprobe.viz.draw import caption
-from navprobe.viz.frames import tile
+from navprobe.drawing.frames import tile
+from navprobe.drawing.marks import caption
 
 FRAME_W, FRAME_H = 1280, 480
 VIEWS_W = 852  # the 2x2 views on the left; the BEV fills the rest
