@@ -26,7 +26,7 @@ from pathlib import Path
 from navprobe.agent.config import ABLATIONS, AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
-from navprobe.agent.trace import read_trace
+from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.perception.detector import SensorDetector
 from navprobe.reasoning.factory import ReasonerOptions, make_reasoner

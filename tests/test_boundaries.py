@@ -23,6 +23,7 @@ LAYER_RULES = {
     "agent side imports no simulator": (AGENT_SIDE, PRIVILEGED, 3),
     "viz imports no evaluation or cli": (("viz",), ("navprobe.eval", "navprobe.cli"), 10),
     "memory and mapping import no viz": (("memory", "mapping"), ("navprobe.viz",), 10),
+    "viz imports no agent": (("viz",), ("navprobe.agent",), 10),
 }
 
 PROBE = """

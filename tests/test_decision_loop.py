@@ -15,8 +15,8 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.executive import make_check
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
-from navprobe.agent.trace import read_trace
 from navprobe.core.camera import CameraConfig
+from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.memory.evidence import ground_distance
 from navprobe.memory.task_state import TaskState

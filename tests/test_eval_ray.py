@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from eval_fixtures import small_settings, vln_episodes
-from navprobe.agent.trace import read_trace
+from navprobe.core.trace_file import read_trace
 from navprobe.eval.executors import LocalExecutor, RayExecutor
 from navprobe.eval.runner import evaluate
 

@@ -14,8 +14,8 @@ from chat_emulation import ChatEmulation
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
-from navprobe.agent.trace import read_trace
 from navprobe.core.camera import CameraConfig
+from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.perception.detector import SensorDetector
 from navprobe.reasoning import roles

@@ -30,8 +30,8 @@ from eval_fixtures import SMALL_CAMERA, small_settings, vln_episodes
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
-from navprobe.agent.trace import read_trace
 from navprobe.cli.main import app
+from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.eval.executors import LocalExecutor
 from navprobe.eval.labeller import RuleLabeller

@@ -10,7 +10,7 @@ import pytest
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one, task_of
-from navprobe.agent.trace import read_trace
+from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.memory.records import RecordStore
 from navprobe.perception.detector import SensorDetector

@@ -22,7 +22,8 @@ record-store ids; positions are world metres and yaws radians, rounded to mm and
   `action.outcome`: reached, actions, truncated, `frame_ids` (the frames stored while
   moving) and `path` (the agent pose after each action, [x, y, z, yaw]).
 
-Traces written before these fields existed lack them; reports infer what they can.
+Traces written before these fields existed lack them; reports infer what they can. The
+file's name and its reader are in `navprobe.core.trace_file`, shared with the reports.
 """
 
 from __future__ import annotations
@@ -37,8 +38,8 @@ from typing import Any
 import numpy as np
 
 from navprobe.core.geometry import Pose
+from navprobe.core.trace_file import TRACE_FILE
 
-TRACE_FILE = "trace.jsonl"
 DIGITS = 3  # mm, mrad
 
 
@@ -81,9 +82,3 @@ class TraceWriter:
 
     def close(self) -> None:
         self._file.close()
-
-
-def read_trace(folder: Path) -> list[dict[str, Any]]:
-    """The step records of an episode folder, in order."""
-    path = Path(folder) / TRACE_FILE
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]

@@ -1,1 +1,2 @@
-"""Small typed records shared by every layer (poses, cameras, frames, episodes)."""
+"""Small typed records shared by every layer (poses, cameras, frames, episodes) and the
+episode trace file's name and reader."""

@@ -19,9 +19,9 @@ from typing import Any
 
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.runner import is_error
-from navprobe.agent.trace import read_trace
 from navprobe.core.camera import CameraConfig
 from navprobe.core.episode import EpisodeSpec
+from navprobe.core.trace_file import read_trace
 from navprobe.episodes.formats import episode_key, scene_name
 from navprobe.eval.costs import ModelPrice, trace_costs
 from navprobe.eval.env_slots import claim, split_env_spec

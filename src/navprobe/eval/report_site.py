@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from navprobe.agent.trace import read_trace
+from navprobe.core.trace_file import read_trace
 from navprobe.eval.results import Row, dedup, group_results, read_results
 from navprobe.viz.html.episode_data import is_episode_folder
 from navprobe.viz.html.run_page import EpisodeEntry, run_page

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from navprobe.agent.trace import read_trace
+from navprobe.core.trace_file import read_trace
 from navprobe.eval.label_store import DIMENSIONS, QueryLabel
 from navprobe.eval.results import Group
 from navprobe.viz.table_model import Cell, Num, Table

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from navprobe.agent.trace import TRACE_FILE, read_trace
 from navprobe.core.geometry import Pose
+from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.records import RecordStore
 
