@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pkgutil
+import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -304,8 +305,27 @@ def test_index_names_why_a_field_is_missing(walked, views):
     index = build_index(graph, EntityKnowledge(), b)
     assert index.entries["n0"].missing == {"landmarks": "no landmark was detected at n0"}
     assert set(index.entries["e0"].missing) == {"rgb", "trajectory", "movement_rgb"}
-    assert "e0: n0->n1 move, 0.0 m" in index.text() and "fields: none" in index.text()
+    assert "e0: n0->n1 move, floor 0\n" in index.text() and "fields: none" in index.text()
+    assert "e0: n0->n1 move, floor 0, 0.0 m" in build_index(graph, EntityKnowledge(), b,
+                                                           geometry=True).text()  # fmt: skip
     assert index.retrievable()  # n0.rgb
+
+
+METRIC = re.compile(r"\d+\.\d+ m\b|\(-?\d+\.\d+, -?\d+\.\d+\)|heading|deg\b")
+
+
+def test_the_index_holds_no_geometry_unless_asked_and_ties_entities_by_ref(walked):
+    walk = walked[0]
+    compact = build_index(walk.graph, walk.knowledge, "n3")
+    assert not METRIC.search(compact.text()), METRIC.search(compact.text())
+    for ref, edge in walk.graph.edges.items():
+        assert f"{ref}: {edge.source}->{edge.target} {edge.relation}, floor 0" in compact.text()
+    for ref, lm in walk.graph.landmarks.items():
+        assert f"{ref}: {lm.category}, floor 0, detected {lm.count}x from {lm.nodes[0]}" in (
+            compact.text()
+        )
+    metric = build_index(walk.graph, walk.knowledge, "n3", geometry=True).text()
+    assert METRIC.search(metric) and len(metric) > len(compact.text())
 
 
 def test_key_frames_first_distance_or_turn_then_last():

@@ -30,8 +30,14 @@ class AgentConfig(BaseModel):
     max_preparations: int = Field(2, ge=1)  # skill choices per decision that fail to ground
     max_backtracks: int = Field(2, ge=0)  # planning-viewpoint switches per decision
     move_max_actions: int = Field(100, ge=1)
+    # VerticalMove's climb after its approach (agent/stairs.py); metres, actions
+    stair_step_m: float = Field(0.75, gt=0.0)  # length of one move along the flight
+    stair_slope: float = Field(0.7, gt=0.0)  # rise per run assumed before it is measured
+    stair_move_actions: int = Field(40, ge=1)  # actions of one stair move at most
+    stair_max_actions: int = Field(120, ge=1)  # actions of the whole climb at most
     detector_threshold: float = Field(0.6, ge=0.0, le=1.0)
     detector_seed: int = 0
+    index_geometry: bool = False  # metric geometry in the memory index (the authors' has none)
 
     @property
     def retrieval(self) -> bool:

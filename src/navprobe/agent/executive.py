@@ -78,7 +78,7 @@ def run_executive(
 
     With `terminal`, these rounds are the terminal check of a pending Stop, on the
     fresh views of `place` (the approach's endpoint)."""
-    index = build_index(mem.graph, mem.knowledge, place.node_id)
+    index = build_index(mem.graph, mem.knowledge, place.node_id, geometry=cfg.index_geometry)
     retriever = Retriever(mem.graph, index, mem.occupancy, max_images=cfg.max_evidence_images)
     workspace, out, evidence = Workspace(max_rounds=cfg.r_max), ExecutiveOutcome(), None
     preload, views = _preloaded(cfg, retriever), executive_views(mem, place)

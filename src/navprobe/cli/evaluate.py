@@ -19,7 +19,7 @@ from navprobe import DEFAULT_SEED
 from navprobe.cli import model_options as mo
 from navprobe.cli import outputs, rerun
 from navprobe.cli.errors import fail, user_errors
-from navprobe.cli.run import ABLATION_HELP
+from navprobe.cli.run import ABLATION_HELP, INDEX_GEOMETRY
 
 console = Console(stderr=True, soft_wrap=True, emoji=False)
 CONFIG = typer.Option(None, "--config", help="evaluate the configuration written in an "
@@ -62,6 +62,7 @@ def evaluate(
     cache_path: Path = typer.Option(None, help="SQLite cache file (default OUT/cache.sqlite)"),
     prices: Path = typer.Option(None, help="YAML {model: {prompt, completion}} in USD/1M tok"),
     max_decisions: int = typer.Option(40, help="decision budget per episode"),
+    index_geometry: bool = INDEX_GEOMETRY,
     resolution: str = typer.Option("960x540", help="camera WIDTHxHEIGHT"),
     seed: int = typer.Option(DEFAULT_SEED, help="base seed (detector noise, random baseline)"),
     env: str = typer.Option("builtin", help="builtin, or remote://HOST:PORT,... (one per worker)"),
@@ -91,6 +92,7 @@ def evaluate(
         if config is None:
             chosen = dict(reasoner=reasoner, backend=mo.resolve_backend(reasoner, model_config,
                           overrides), ablation=ablation, max_decisions=max_decisions,
+                          index_geometry=index_geometry,
                           resolution=resolution, seed=seed, detector=detector,
                           yolo_weights=yolo_weights)  # fmt: skip
         else:

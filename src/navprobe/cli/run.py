@@ -16,6 +16,9 @@ from navprobe.perception.factory import check_detector
 
 console = Console(emoji=False)
 ABLATION_HELP = "full | no_task_state | no_ekm | no_retrieval_no_ekm | full_graph"
+INDEX_GEOMETRY = typer.Option(
+    False, help="metric geometry (positions, distances, headings) in the memory index"
+)
 
 
 def run(
@@ -35,6 +38,7 @@ def run(
     token_param: str = mo.TOKEN_PARAM,
     structured: str = mo.STRUCTURED,
     ablation: str = typer.Option("full", help=ABLATION_HELP),
+    index_geometry: bool = INDEX_GEOMETRY,
     cache: str = typer.Option("off", help="model cache: off | readwrite | replay"),
     cache_path: Path = typer.Option(None, help="SQLite cache file (default OUT/cache.sqlite)"),
     out: Path = typer.Option(Path("runs/run"), help="episode folder"),
@@ -59,8 +63,9 @@ def run(
             overrides = mo.overrides_of(model, base_url, api_key_env, reasoning_effort,
                                         max_tokens, model_timeout, image_detail, token_param,
                                         structured)  # fmt: skip
-            setup = _setup_of_flags(episode, ablation, cache, cache_path, out, seed, detector,
-                                    yolo_weights, reasoner, model_config, overrides)  # fmt: skip
+            setup = _setup_of_flags(episode, ablation, index_geometry, cache, cache_path, out,
+                                    seed, detector, yolo_weights, reasoner, model_config,
+                                    overrides)  # fmt: skip
         _check(setup, env, env_timeout)
     metrics = _play(setup, env, env_timeout, out, quiet, report, force)
     if config is not None:
@@ -68,9 +73,9 @@ def run(
     _verdict(metrics)
 
 
-def _setup_of_flags(episode: str | None, ablation: str, cache: str, cache_path: Path | None,
-                    out: Path, seed: int, detector: str, yolo_weights: Path | None,
-                    reasoner: str, model_config: str | None,
+def _setup_of_flags(episode: str | None, ablation: str, index_geometry: bool, cache: str,
+                    cache_path: Path | None, out: Path, seed: int, detector: str,
+                    yolo_weights: Path | None, reasoner: str, model_config: str | None,
                     overrides: mo.ModelOverrides) -> rerun.RunSetup:  # fmt: skip
     """The run the flags describe; ValueError (one line) for a bad flag."""
     from navprobe.agent.config import ABLATIONS, AgentConfig
@@ -85,8 +90,8 @@ def _setup_of_flags(episode: str | None, ablation: str, cache: str, cache_path: 
     backend = mo.resolve_backend(reasoner, model_config, overrides)
     opts = ReasonerOptions(name=reasoner, backend=backend, cache_mode=cache,
                            cache_path=cache_path or out / "cache.sqlite", seed=seed)  # fmt: skip
-    return rerun.RunSetup(episode, AgentConfig(ablation=ablation, detector_seed=seed), opts,
-                          detector, yolo_weights)  # fmt: skip
+    agent = AgentConfig(ablation=ablation, detector_seed=seed, index_geometry=index_geometry)
+    return rerun.RunSetup(episode, agent, opts, detector, yolo_weights)
 
 
 def _check(setup: rerun.RunSetup, env: str, env_timeout: float) -> None:

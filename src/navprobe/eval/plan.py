@@ -46,6 +46,7 @@ class EvalRequest:
     cache_path: Path | None = None
     prices: Path | None = None
     max_decisions: int = 40
+    index_geometry: bool = False  # metric geometry in the memory index
     resolution: str = "960x540"
     seed: int = DEFAULT_SEED
     env: str = "builtin"
@@ -74,7 +75,8 @@ def prepare(req: EvalRequest) -> EvalPlan:
     prices = _prices(req.prices)
     opts = ReasonerOptions(name=req.reasoner, backend=req.backend, cache_mode=req.cache,
                            cache_path=req.cache_path)  # fmt: skip
-    agents = [req.agent] if req.agent else [AgentConfig(ablation=a, max_decisions=req.max_decisions)
+    agents = [req.agent] if req.agent else [AgentConfig(ablation=a, max_decisions=req.max_decisions,
+                                                        index_geometry=req.index_geometry)
                                             for a in parse_ablations(req.ablation)]  # fmt: skip
     settings = [
         make_settings(dataset=req.dataset, benchmark=dataset.benchmark, agent=agent,

@@ -1,10 +1,16 @@
 """The compact memory index I_t: what the executive reads at every decision.
 
-Per entity: its ref, a one-line geometric summary, its knowledge and its retrievable
-fields with counts and record references (the ids the retrieval tool renders). The
-current node's own views are marked as already provided. Positions are world (x, z)
-metres; headings world yaws in degrees; distances and bearings are taken from the
-current node (bearing 0 = its front, positive = to the left).
+Per entity, as the authors keep it: its ref, its floor, the refs it is tied to (an
+edge's endpoints, a node's landmarks, a landmark's category and the places it was
+detected from), its knowledge and its retrievable fields with counts and record
+references (the ids the retrieval tool renders). The current node's own views are
+marked as already provided. Geometry comes back only through retrieval (trajectories,
+the cumulative BEV, images).
+
+With `geometry` (the `index_geometry` option, off by default) each summary also gives
+metric geometry: positions world (x, z) metres, headings world yaws in degrees, edge
+lengths in metres, distances and bearings from the current node (bearing 0 = its front,
+positive = to the left).
 """
 
 from __future__ import annotations
@@ -100,14 +106,14 @@ class MemoryIndex:
 
     entries: dict[str, IndexEntry]
     current_node: str | None
+    geometry: bool = False
 
     def text(self) -> str:
         """The deterministic index text, entities grouped by type in creation order."""
         here = self.current_node or "the start"
-        lines = [
-            f"Memory index at {here} (positions (x, z) m; headings world yaw deg; "
-            f"distance/bearing from {here}, bearing + = left)"
-        ]
+        units = (f" (positions (x, z) m; headings world yaw deg; distance/bearing from "
+                 f"{here}, bearing + = left)") if self.geometry else ""  # fmt: skip
+        lines = [f"Memory index at {here}{units}"]
         for kind, title in SECTIONS.items():
             entries = [e for e in self.entries.values() if e.kind == kind]
             if entries:
@@ -129,20 +135,20 @@ def build_index(
     current_node: str | None,
     key_frame_m: float = 0.8,
     key_frame_deg: float = 45.0,
+    geometry: bool = False,
 ) -> MemoryIndex:
     """The index of every entity; move key frames are >= `key_frame_m` metres or
-    >= `key_frame_deg` degrees apart."""
+    >= `key_frame_deg` degrees apart; `geometry` adds metric geometry to the summaries."""
     here = graph.nodes[current_node] if current_node is not None else None
     entries = {}
     for ref, node in graph.nodes.items():
-        entries[ref] = _node_entry(node, here, knowledge.items(ref))
+        entries[ref] = _node_entry(node, here, knowledge.items(ref), geometry)
     for ref, edge in graph.edges.items():
-        entries[ref] = _edge_entry(
-            graph, edge, knowledge.items(ref), key_frame_m, math.radians(key_frame_deg)
-        )
+        keys = (key_frame_m, math.radians(key_frame_deg))
+        entries[ref] = _edge_entry(graph, edge, knowledge.items(ref), keys, geometry)
     for ref, lm in graph.landmarks.items():
-        entries[ref] = _landmark_entry(lm, here, knowledge.items(ref))
-    return MemoryIndex(entries, current_node)
+        entries[ref] = _landmark_entry(graph, lm, here, knowledge.items(ref), geometry)
+    return MemoryIndex(entries, current_node, geometry)
 
 
 def ref_ranges(refs: Iterable[str]) -> str:
@@ -171,13 +177,13 @@ def _where(position, here: PlaceNode | None) -> str:
     return f", {dist:.1f} m at {fmt_deg(bearing)} deg"
 
 
-def _node_entry(node: PlaceNode, here: PlaceNode | None, know: Knowledge) -> IndexEntry:
+def _node_entry(node: PlaceNode, here: PlaceNode | None, know: Knowledge,
+                geometry: bool) -> IndexEntry:  # fmt: skip
     current = here is not None and here.node_id == node.node_id
-    summary = (
-        f"{node.node_id}{' (current)' * current}: floor {node.floor}, at "
-        f"{fmt_xz(node.pose.position)}, heading {fmt_deg(node.pose.yaw)}"
-        f"{'' if current else _where(node.pose.position, here)}"
-    )
+    summary = f"{node.node_id}{' (current)' * current}: floor {node.floor}"
+    if geometry:
+        summary += (f", at {fmt_xz(node.pose.position)}, heading {fmt_deg(node.pose.yaw)}"
+                    f"{'' if current else _where(node.pose.position, here)}")  # fmt: skip
     fields = {"rgb": FieldInfo("rgb", len(node.obs_ids), "view", node.obs_ids, provided=current)}
     missing = {}
     views = sorted({d.view for d in node.detections})
@@ -190,15 +196,16 @@ def _node_entry(node: PlaceNode, here: PlaceNode | None, know: Knowledge) -> Ind
     return IndexEntry(node.node_id, "node", summary, know, fields, missing)
 
 
-def _edge_entry(
-    graph: EpisodicGraph, edge: TransitionEdge, know: Knowledge, key_m: float, key_rad: float
-) -> IndexEntry:
+def _edge_entry(graph: EpisodicGraph, edge: TransitionEdge, know: Knowledge,
+                keys: tuple[float, float], geometry: bool) -> IndexEntry:  # fmt: skip
+    """`keys`: the key-frame spacing, metres and radians."""
     a, b = edge.path[0], edge.path[-1]
-    summary = (
-        f"{edge.edge_id}: {edge.source}->{edge.target} {edge.relation}, "
-        f"{path_length(edge):.1f} m, heading {fmt_deg(a.yaw)} -> {fmt_deg(b.yaw)}"
-        f"{f', traversed {edge.traversals}x' if edge.traversals > 1 else ''}"
-    )
+    floor = graph.nodes[edge.source].floor
+    summary = f"{edge.edge_id}: {edge.source}->{edge.target} {edge.relation}, floor {floor}"
+    if geometry:
+        summary += (f", {path_length(edge):.1f} m, heading {fmt_deg(a.yaw)} -> "
+                    f"{fmt_deg(b.yaw)}")  # fmt: skip
+    summary += f", traversed {edge.traversals}x" if edge.traversals > 1 else ""
     fields, missing = {}, {}
     if len(path_points(edge)) < 2:
         missing["rgb"] = missing["trajectory"] = f"{edge.edge_id} did not change position"
@@ -212,20 +219,20 @@ def _edge_entry(
             missing["rgb"] = f"the path is outside every view of {edge.source}"
         fields["trajectory"] = FieldInfo("trajectory", 1, "BEV")
     poses = [graph.store.frame_pose(f) for f in edge.frame_ids]
-    keys = tuple(edge.frame_ids[i] for i in key_frames(poses, key_m, key_rad))
-    if keys:
-        fields["movement_rgb"] = FieldInfo("movement_rgb", len(keys), "key frame", keys)
+    frames = tuple(edge.frame_ids[i] for i in key_frames(poses, *keys))
+    if frames:
+        fields["movement_rgb"] = FieldInfo("movement_rgb", len(frames), "key frame", frames)
     else:
         missing["movement_rgb"] = f"no frames were recorded on {edge.edge_id}"
     return IndexEntry(edge.edge_id, "edge", summary, know, fields, missing)
 
 
-def _landmark_entry(lm: Landmark, here: PlaceNode | None, know: Knowledge) -> IndexEntry:
-    summary = (
-        f"{lm.landmark_id}: {lm.category} at {fmt_xz(lm.position)}"
-        f"{_where(lm.position, here)}, detected {lm.count}x from "
-        f"{', '.join(lm.nodes)}"
-    )
+def _landmark_entry(graph: EpisodicGraph, lm: Landmark, here: PlaceNode | None,
+                    know: Knowledge, geometry: bool) -> IndexEntry:  # fmt: skip
+    where = f" at {fmt_xz(lm.position)}{_where(lm.position, here)}" if geometry else ""
+    floor = graph.nodes[lm.nodes[0]].floor
+    summary = (f"{lm.landmark_id}: {lm.category}{where}, floor {floor}, detected "
+               f"{lm.count}x from {', '.join(lm.nodes)}")  # fmt: skip
     obs = tuple(s.obs_id for s in lm.sightings)
     fields = {"rgb": FieldInfo("rgb", len(obs), "frame", obs)}
     return IndexEntry(lm.landmark_id, "landmark", summary, know, fields)

@@ -95,16 +95,18 @@ class EntityKnowledge:
             if text.strip():
                 self.add(node_id, f"{name}: {text.strip()}", node_id)
 
-    def seed_landmarks(self, graph: EpisodicGraph, node_id: str) -> None:
-        """Initial knowledge of the landmarks first detected at `node_id`: class, the
-        views that saw it and the horizontal distance (metres) from the node."""
+    def seed_landmarks(self, graph: EpisodicGraph, node_id: str, geometry: bool = False) -> None:
+        """Initial knowledge of the landmarks first detected at `node_id`: class and the
+        views that saw it; with `geometry` (the index_geometry option) also the
+        horizontal distance (metres) from the node."""
         node = graph.nodes[node_id]
         for lm in graph.landmarks.values():
             if lm.nodes[0] != node_id:
                 continue
             views = sorted({d.view for d in node.detections if d.landmark_id == lm.landmark_id})
             names = ", ".join(DIRECTIONS[v] for v in views)
-            offset = np.subtract(lm.position, node.pose.position)[[0, 2]]
-            dist = float(np.linalg.norm(offset))
-            text = f"{lm.category} detected from {node_id} ({names}), {dist:.1f} m away"
+            text = f"{lm.category} detected from {node_id} ({names})"
+            if geometry:
+                offset = np.subtract(lm.position, node.pose.position)[[0, 2]]
+                text += f", {float(np.linalg.norm(offset)):.1f} m away"
             self.add(lm.landmark_id, text, node_id)
