@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from navprobe import metrics as reference_metrics
 from navprobe.core.camera import CameraConfig
 from navprobe.core.camera import camera_to_world as np_camera_to_world
 from navprobe.core.geometry import Pose, quat_to_yaw, yaw_to_quat
-from navprobe.eval import metrics as reference_metrics
 from navprobe_envkit.habitat import check_install, config, datasets, follower, frames, metrics
 from py38 import PY38, compiles_under_py38
 
@@ -342,7 +342,7 @@ def test_published_scene_key(name, key):
     assert datasets.published_scene_key(name) == key
 
 
-# -- metrics against navprobe.eval.metrics ------------------------------------------------
+# -- metrics against navprobe.metrics -----------------------------------------------------
 def _euclid(point, goals):  # a plain geodesic: the open floor
     return min(math.dist(point, g) for g in goals)
 
@@ -372,7 +372,7 @@ def test_vln_metrics_match_navprobe(path, stop, exact):
 
 def test_ndtw_defaults_to_fastdtw_like_navprobe_and_vln_ce():
     """On random walks where fastdtw's approximation costs more than exact DTW, the
-    default nDTW is fastdtw's (as navprobe.eval.metrics and VLN-CE compute it)."""
+    default nDTW is fastdtw's (as navprobe.metrics and VLN-CE compute it)."""
     rng = np.random.default_rng(0)
     path, reference = (rng.normal(size=(69, 3)) * 3).tolist(), (rng.normal(size=(40, 3)) * 3)
     reference = reference.tolist()

@@ -1,4 +1,4 @@
-"""Tests for navprobe.eval.metrics (VLN-CE / habitat-lab definitions, metres, y up)."""
+"""Tests for navprobe.metrics (VLN-CE / habitat-lab definitions, metres, y up)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.distance import euclidean
 
-from navprobe.eval import (
+from navprobe.metrics import (
     dtw_distance,
     ndtw,
     objectnav_episode_metrics,

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from navprobe.core.episode import EpisodeSpec
 from navprobe.core.geometry import quat_to_yaw
-from navprobe.eval.metrics import objectnav_episode_metrics, vln_episode_metrics
+from navprobe.metrics import objectnav_episode_metrics, vln_episode_metrics
 from navprobe.sim.follower import ShortestPathFollower
 from navprobe.sim.simulator import Action, Simulator
 

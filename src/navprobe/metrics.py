@@ -2,6 +2,9 @@
 
 Frame: Habitat world frame (y up). Positions are 3-D points in metres; every distance,
 path length and DTW cost is in metres. SR/OSR/SPL/nDTW/SDTW are unitless in [0, 1].
+
+Pure functions of positions and distances (numpy, fastdtw), below both the simulator
+that scores its own episodes (`sim.oracle`) and the evaluation that reports them.
 """
 
 from __future__ import annotations
