@@ -10,11 +10,12 @@ feedback and the terminal check.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from navprobe.agent.config import AgentConfig
+from navprobe.agent.stairs import StairMove, StairRegion, climb, merged
 from navprobe.agent.state import EpisodeMemory, Place, StepRecord
 from navprobe.agent.trace import pose_row
 from navprobe.envs.base import Environment
@@ -26,6 +27,8 @@ from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import EkmContext, GroundContext, SkillContext
 from navprobe.reasoning.reasoner import Reasoner
 from navprobe.reasoning.roles import Backtrack, EkmReply, GrounderReply, SkillReply, Stop
+
+STAIR_MARGIN_M = 0.3  # a VerticalMove candidate this close to the stair region is on it
 
 
 def consolidate(mem: EpisodeMemory, node_id: str, reasoner: Reasoner, step: StepRecord) -> None:
@@ -172,6 +175,52 @@ def stop_candidates(mem: EpisodeMemory, place: Place) -> tuple[list[Candidate], 
     node = mem.graph.nodes[place.node_id]
     cands = sample_stop_candidates(mem.occupancy, place.views, node.pose)
     return cands, draw_views(place.views, cands), draw_bev(mem.occupancy, cands)
+
+
+def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | None,
+                     step: StepRecord) -> tuple[list[Candidate], list, np.ndarray]:  # fmt: skip
+    """Candidates for a VerticalMove: sampled with the stair region traversable, and only
+    those on it (within `STAIR_MARGIN_M`) when there are any; else the ordinary ones
+    (the trace's `stair_candidates` says which). Relabelled 1..N."""
+    node = mem.graph.nodes[place.node_id]
+    extra = region.mask if region is not None else None
+    cands = sample_candidates(mem.occupancy, place.views, node.pose, None, None, extra)
+    on = [c for c in cands if region is not None
+          and region.contains(mem.occupancy, c.position, STAIR_MARGIN_M)]  # fmt: skip
+    step.data["stair_candidates"] = len(on)
+    if on:
+        cands = [replace(c, label=k) for k, c in enumerate(on, start=1)]
+    elif not cands:
+        visited = {n: p.pose.position for n, p in mem.graph.nodes.items() if n != place.node_id}
+        cands = sample_candidates(mem.occupancy, place.views, node.pose, visited)
+    boxes: dict[int, list] = {}
+    for det in node.detections:
+        boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
+    step.data["candidates_vertical"] = [{"label": c.label, "source": c.source,
+                                         "position": c.position} for c in cands]  # fmt: skip
+    return cands, draw_views(place.views, cands, None, boxes), draw_bev(mem.occupancy, cands)
+
+
+def climb_stairs(env: Environment, mem: EpisodeMemory, move: StairMove, axis: np.ndarray,
+                 summary: dict, cfg: AgentConfig) -> StairMove:  # fmt: skip
+    """After a VerticalMove's approach (`mem.last_outcome`, its trace `summary`), climb
+    on to the next landing; the approach and the climb become one move in memory and in
+    `summary` (actions, reached, truncated, frame_ids, path)."""
+    approach = mem.last_outcome
+    at = approach.path[-1].xyz if approach and approach.path else env_position(mem)
+    climb(lambda p, n: env.move_to(p, n), move, at, axis, cfg)
+    new_ids = tuple(mem.store.add_frame(f) for o in move.outcomes for f in o.frames)
+    mem.last_outcome = merged([approach, *move.outcomes], move.climbed)
+    mem.last_frame_ids = (*mem.last_frame_ids, *new_ids)
+    summary.update(reached=move.climbed, actions=mem.last_outcome.actions,
+                   truncated=mem.last_outcome.truncated, frame_ids=list(mem.last_frame_ids),
+                   path=[pose_row(p) for p in mem.last_outcome.path])  # fmt: skip
+    return move
+
+
+def env_position(mem: EpisodeMemory) -> np.ndarray:
+    """The latest pose the map integrated (the place's), when a move made no action."""
+    return mem.occupancy.pose.xyz
 
 
 def execute_move(env: Environment, mem: EpisodeMemory, target, cfg: AgentConfig) -> dict:

@@ -12,7 +12,9 @@
    the skill policy chooses again, at most `max_preparations` times; then the episode
    ends as a grounding failure with every feedback in its record.
 5. The move, or a Stop: an approach move (or "stay") whose terminal check opens the
-   next decision.
+   next decision. A VerticalMove is grounded on candidates on the stairs in the current
+   views (agent/stairs.py), walked to, and climbed on to the next landing; the next
+   decision reports the stair move in its working memory (a new floor, or why not).
 
 Everything that happens goes to the decision's working memory, which every later
 executive round, the skill policy and the grounder read, and to the trace.
@@ -22,16 +24,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from navprobe.agent.acting import (
     SkillChoice,
     choose_skill,
+    climb_stairs,
     consolidate,
     execute_move,
     ground,
+    stair_candidates,
     stop_candidates,
 )
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.executive import ExecutiveOutcome, run_executive
+from navprobe.agent.stairs import StairMove, stair_region
 from navprobe.agent.state import EpisodeMemory, PendingStop, Place, StepRecord
 from navprobe.core.observation import Detection
 from navprobe.envs.base import Environment
@@ -81,15 +88,22 @@ class Decision:
     # -- before acting ----------------------------------------------------------------------
     def _previous_move(self) -> None:
         last = self.mem.last_outcome
-        if last is not None and (not last.reached or last.truncated):
+        if (
+            self.mem.last_vertical is None
+            and last is not None
+            and (not last.reached or last.truncated)
+        ):
             why = "the action budget ended it" if last.truncated else "it stopped short"
             self.wm.add("previous_move", f"the last move did not reach its waypoint ({why}, "
                                          f"{last.actions} actions)")  # fmt: skip
         vertical, self.mem.last_vertical = self.mem.last_vertical, None
-        floor = self.mem.graph.nodes[self.place.node_id].floor
-        if vertical is not None and vertical[1] == floor:
-            self.wm.add("stairs", f"the VerticalMove {vertical[0]} did not change floor: the "
-                                  f"robot is still on floor {floor}")  # fmt: skip
+        if vertical is not None:  # every stair move is reported, failed or not
+            floor = self.mem.graph.nodes[self.place.node_id].floor
+            changed = vertical.climbed and floor != vertical.start_floor
+            outcome = vertical.outcome if changed or not vertical.climbed else "no floor change"
+            self.wm.add("stairs", vertical.feedback(floor), direction=vertical.direction,
+                        outcome=outcome, changed=changed)  # fmt: skip
+            return
 
     def _terminal_check(self, pending: PendingStop) -> bool:
         """Judge the pending Stop; True when the decision is over (done, or an error)."""
@@ -191,20 +205,41 @@ class Decision:
         """Ground and execute a move or a Stop; the grounding feedback when none fits."""
         if isinstance(action, Stop):
             return self._stop(view, action)
-        assert isinstance(action, GoToWaypoint | VerticalMove)
-        stairs = any(d.category == "stairs" for d in view.detections)
-        if isinstance(action, VerticalMove) and not stairs:
-            return f"no stairs are detected in the views of {view.node_id}"
+        if isinstance(action, VerticalMove):
+            return self._vertical(view, action)
+        assert isinstance(action, GoToWaypoint)
         found = ground(self.mem, view, action, choice.candidates, choice.labelled, choice.bev,
                        self.reasoner, self.cfg, self.step, self.wm)  # fmt: skip
         if found.candidate is None:
             return found.feedback
         self._move(found.candidate)
-        if isinstance(action, VerticalMove):  # judged at arrival (the next decision)
-            self.mem.last_vertical = (
-                action.direction,
-                self.mem.graph.nodes[self.place.node_id].floor,
-            )
+        return None
+
+    def _vertical(self, view: Place, action: VerticalMove) -> str | None:
+        """Ground a VerticalMove on the stair candidates, walk there and climb on to the
+        next landing; the outcome is judged at arrival (the next decision)."""
+        if not any(d.category == "stairs" for d in view.detections):
+            return f"no stairs are detected in the views of {view.node_id}"
+        node = self.mem.graph.nodes[view.node_id]
+        region = stair_region(self.mem.occupancy, view.views, view.detections, node.pose,
+                              action.direction)  # fmt: skip
+        cands, labelled, bev = stair_candidates(self.mem, view, region, self.step)
+        found = ground(self.mem, view, action, cands, labelled, bev, self.reasoner, self.cfg,
+                       self.step, self.wm)  # fmt: skip
+        if found.candidate is None:
+            return found.feedback
+        start = self.mem.graph.nodes[self.place.node_id]
+        self._move(found.candidate)
+        move = StairMove(action.direction, start.floor, start.pose.xyz[1])
+        axis = region.axis if region is not None and region.axis is not None else None
+        if axis is None:  # from the place planned from towards the grounded point
+            d = np.subtract(found.candidate.position, node.pose.xyz)[[0, 2]]
+            axis = d / max(float(np.hypot(*d)), 1e-6)
+        summary = self.step.action["outcome"]
+        climb_stairs(self.env, self.mem, move, axis, summary, self.cfg)
+        self.step.data["stair_move"] = move.to_dict()
+        summary["stair_move"] = move.outcome
+        self.mem.last_vertical = move
         return None
 
     def _stop(self, view: Place, action: Stop) -> str | None:

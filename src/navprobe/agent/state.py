@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from navprobe.agent.stairs import StairMove
 from navprobe.core.observation import Detection, MoveOutcome, View
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.memory.graph import EpisodicGraph
@@ -54,7 +55,7 @@ class EpisodeMemory:
     last_outcome: MoveOutcome | None = None
     last_frame_ids: tuple[str, ...] = ()  # the record ids of `last_outcome.frames`
     last_node: str | None = None
-    last_vertical: tuple[str, int] | None = None  # (direction, floor) of a VerticalMove made
+    last_vertical: StairMove | None = None  # the VerticalMove made, judged at arrival
     pending_stop: PendingStop | None = None  # a Stop whose terminal check opens the next decision
     assessments: list[str] = field(default_factory=list)
     last_workspace: Workspace | None = None  # the latest decision's retrieval rounds

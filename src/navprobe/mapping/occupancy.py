@@ -123,12 +123,14 @@ class OccupancyMap:
         mask[polygon(rc[:, 0], rc[:, 1], self.grid.shape)] = True
         return mask
 
-    def pixel_mask(self, view: View, pixels: np.ndarray) -> np.ndarray:
-        """Cells of the current level under the pixels of a view where `pixels` (H, W) is
-        True (their depth back-projected), e.g. detected stair pixels."""
+    def pixel_mask(self, view: View, pixels: np.ndarray, at_y: float | None = None) -> np.ndarray:
+        """Cells of the current level (of base height `at_y`, metres, when given) under the
+        pixels of a view where `pixels` (H, W) is True (their depth back-projected), e.g.
+        detected stair pixels."""
+        grid = self.grid if at_y is None else self.grid_for(at_y)
         pts = backproject(view.depth, view.intrinsics, view.cam_to_world)[pixels]
-        mask = np.zeros(self.grid.shape, bool)
-        self.grid.paint(mask, self.grid.cells(pts[:, [0, 2]]))
+        mask = np.zeros(grid.shape, bool)
+        grid.paint(mask, grid.cells(pts[:, [0, 2]]))
         return mask
 
     # -- pictures ------------------------------------------------------------------------------

@@ -21,10 +21,11 @@ def initial_agenda(ctx: AgendaContext) -> InitialAgendaReply:
 
 def categories(ctx: CategoriesContext) -> LandmarkCategoriesReply:
     """VLN: the clauses' landmarks, indicators of the rooms named, the stairs if named.
-    ObjectNav: the target and indicators of the rooms where it is usually found."""
+    ObjectNav: the target, indicators of the rooms where it is usually found, and the
+    stairs (the target may be on another floor)."""
     if ctx.kind == "objectnav":
         target = target_category(ctx.target or ctx.goal)
-        names = [target, *indicators(TARGET_ROOMS.get(target, ()))]
+        names = [target, *indicators(TARGET_ROOMS.get(target, ())), "stairs"]
         return LandmarkCategoriesReply(categories=list(dict.fromkeys(names)))
     clauses = parse_instruction(ctx.goal)
     names = landmark_categories(clauses) + indicators(r for c in clauses for r in c.rooms)
