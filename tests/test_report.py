@@ -305,6 +305,7 @@ def test_report_command_writes_every_file(folder, tmp_path):
     assert res.exit_code == 0, res.output
     names = {p.name for p in out.iterdir() if not p.name.startswith(".")}  # not the bookkeeping
     assert names == {"tables.md", "tables.tex", "results_r2r_ce.csv", "ablation_r2r_ce.csv",
+                     "differences_r2r_ce.csv",
                      "retrieval.csv", "costs.csv", "metrics.json"}  # fmt: skip
     assert "queries labelled by rules" in res.stdout and "trace left out" in res.stderr
     assert "Queries labelled by rules" in (out / "tables.md").read_text()

@@ -59,7 +59,8 @@ def test_report_tables_fit_the_terminal_and_never_cut_a_number(evaluation, colum
                if re.fullmatch(r"[\d.]+( ± ([\d.]+|–))?", c)}  # fmt: skip
     assert numbers and all(f" {n} " in shown for n in numbers), numbers
     legend = dict(re.findall(r"^\s+([A-Z]\d*)  (\S.*)$", res.stdout, re.M))
-    assert sum(" · " in name for name in legend.values()) == 2  # the two configurations
+    hashes = {name.rsplit(" · ", 1)[-1] for name in legend.values() if " · " in name}
+    assert len(hashes) == 2  # the two configurations
     assert f"{evaluation / 'report' / 'tables.md'}" in res.stdout
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from navprobe.eval.cost_table import cost_table
 from navprobe.eval.labeller import Labeller
+from navprobe.eval.paired import difference_table, differences_summary
 from navprobe.eval.report_writers import to_csv, to_latex, to_markdown
 from navprobe.eval.results import RESULTS_FILE, Group, group_results, read_results
 from navprobe.eval.retrieval_analysis import (
@@ -17,7 +18,7 @@ from navprobe.eval.retrieval_analysis import (
     retrieval_stats,
     retrieval_table,
 )
-from navprobe.eval.tables import benchmark_tables, metrics_summary
+from navprobe.eval.tables import ablation_table, metrics_summary, results_table
 from navprobe.viz.table_model import Report, Table
 
 REPORT_DIR = "report"
@@ -33,7 +34,21 @@ def build_report(folder: Path, labeller: Labeller) -> Report:
     tables = benchmark_tables(groups)
     tables.append(retrieval_section(Path(folder), groups, labeller, warnings))
     tables.append(cost_table(groups))
-    return Report(Path(folder), tables, warnings, labeller.description, metrics_summary(groups))
+    summary = metrics_summary(groups)
+    for bench, entry in summary.items():
+        entry["differences"] = differences_summary([g for g in groups if g.benchmark == bench])
+    return Report(Path(folder), tables, warnings, labeller.description, summary)
+
+
+def benchmark_tables(groups: Sequence[Group]) -> list[Table]:
+    """Per benchmark: its results table, then its ablation and difference tables when it
+    holds several configurations."""
+    tables: list[Table] = []
+    for benchmark in dict.fromkeys(g.benchmark for g in groups):
+        mine = [g for g in groups if g.benchmark == benchmark]
+        more = (ablation_table(benchmark, mine), difference_table(benchmark, mine))
+        tables += [results_table(benchmark, mine), *(t for t in more if t is not None)]
+    return tables
 
 
 def retrieval_section(
@@ -48,7 +63,8 @@ def retrieval_section(
 
 def write_report(report: Report, out: Path) -> list[Path]:
     """Write `tables.md`, `tables.tex`, one `<table>.csv` per table and `metrics.json` (the
-    results tables' aggregates per benchmark and configuration) into `out`."""
+    results tables' aggregates per benchmark and configuration, and the paired
+    differences from full) into `out`."""
     out.mkdir(parents=True, exist_ok=True)
     head = f"# NavProbe report: {report.folder}\n\nQueries labelled by {report.labeller}.\n\n"
     files = {"tables.md": head + to_markdown(report.tables), "tables.tex": to_latex(report.tables)}

@@ -111,7 +111,7 @@ def results_table(benchmark: str, groups: Sequence[Group]) -> Table:
         figures = [_paper(paper, m) for m in metrics]
         rows.append(["paper (NavProbe, full)", *figures, PAPER_RUNS, PAPER_EPISODES, None])
     title = f"{benchmark}: results{_within(groups)}"
-    return Table(f"results_{_slug(benchmark)}", title, header, rows, ERROR_NOTE)
+    return Table(f"results_{table_slug(benchmark)}", title, header, rows, ERROR_NOTE)
 
 
 def ablation_table(benchmark: str, groups: Sequence[Group]) -> Table | None:
@@ -134,19 +134,7 @@ def ablation_table(benchmark: str, groups: Sequence[Group]) -> Table | None:
             [g.ablation, g.reasoner, *stats, runs, errors, *(_paper(paper, m) for m in cited)]
         )
     title = f"{benchmark}: ablations{_within(groups)}"
-    return Table(f"ablation_{_slug(benchmark)}", title, header, rows, ERROR_NOTE)
-
-
-def benchmark_tables(groups: Sequence[Group]) -> list[Table]:
-    """The results table of every benchmark, each followed by its ablation table."""
-    tables: list[Table] = []
-    for benchmark in dict.fromkeys(g.benchmark for g in groups):
-        mine = [g for g in groups if g.benchmark == benchmark]
-        tables.append(results_table(benchmark, mine))
-        ablation = ablation_table(benchmark, mine)
-        if ablation is not None:
-            tables.append(ablation)
-    return tables
+    return Table(f"ablation_{table_slug(benchmark)}", title, header, rows, ERROR_NOTE)
 
 
 def success_radii(groups: Sequence[Group]) -> list[float]:
@@ -202,5 +190,5 @@ def _paper(figures: dict[str, float], metric: Metric) -> Num | None:
     return None if value is None else Num(value, metric.digits)
 
 
-def _slug(name: str) -> str:
+def table_slug(name: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in name.lower()).strip("_")
