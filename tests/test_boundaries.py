@@ -92,6 +92,21 @@ def test_the_source_reader_sees_an_import_inside_a_function(tmp_path):
     assert graph["navprobe.low.mod"] == {"navprobe.viz.thing", "navprobe.low"}
 
 
+def test_no_two_modules_import_each_other_even_through_others():
+    """A cycle (sim.follower <-> sim.simulator was one, hidden in a function-level import)
+    means neither module is below the other."""
+    graph = import_graph()
+    assert len(graph) >= 100, len(graph)
+    assert import_cycles(graph) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    graph = {"a": {"b"}, "b": {"c.x"}, "c": {"a"}, "c.x": set(), "d": {"a"}}
+    assert import_cycles(graph) == []  # c.x is a module of its own, not c
+    graph["c.x"] = {"a"}
+    assert import_cycles(graph) == [["a", "b", "c.x"]]
+
+
 # -- reading imports from source -------------------------------------------------------
 
 
@@ -129,3 +144,41 @@ def _in_any(name: str, packages: tuple[str, ...]) -> bool:
 
 def _within(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The groups of modules that import one another, directly or through others (strongly
+    connected components of more than one module), each sorted. An import of a name
+    inside a module (`from navprobe.x import y`, y not a module) counts as importing x."""
+
+    def module(name: str) -> str:
+        while name not in graph and "." in name:
+            name = name.rsplit(".", 1)[0]
+        return name
+
+    edges = {m: sorted({module(d) for d in deps} - {m}) for m, deps in graph.items()}
+    order: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles: list[list[str]] = []
+
+    def visit(v: str) -> None:  # Tarjan's algorithm
+        order[v] = low[v] = len(order)
+        stack.append(v)
+        for w in edges.get(v, []):
+            if w not in order:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], order[w])
+        if low[v] == order[v]:
+            group = []
+            while not group or group[-1] != v:
+                group.append(stack.pop())
+            if len(group) > 1:
+                cycles.append(sorted(group))
+
+    for v in sorted(edges):
+        if v not in order:
+            visit(v)
+    return sorted(cycles)

@@ -9,6 +9,7 @@ import pytest
 
 from navprobe.episodes import load_episodes, write_objectnav_dataset, write_vln_dataset
 from navprobe.sim.episodes import VIEW_RADIUS, iter_episodes
+from navprobe.sim.follower import walk_to
 from navprobe.sim.house import HouseSpec, generate_house
 from navprobe.sim.instructions import pretty
 from navprobe.sim.raycast import first_hits
@@ -130,7 +131,7 @@ def test_bad_arguments():
         next(iter_episodes("vln", -1, 0))
 
 
-def test_move_to_reaches_a_point_and_snaps_unreachable_goals():
+def test_walk_to_reaches_a_point_and_snaps_unreachable_goals():
     house = generate_house(13)
     sim = Simulator(house, SimConfig())
     a, b = house.rooms[0], next(r for r in house.rooms[::-1] if r.floor == house.rooms[0].floor)
@@ -139,11 +140,11 @@ def test_move_to_reaches_a_point_and_snaps_unreachable_goals():
     region = sim.grid.island(a.floor, *sim.grid.cell(x, z))
     gx, gz = sim.grid.snap(*b.rect.center, b.floor, within=region)
     goal = (gx, sim.grid.surface_y(gx, gz, b.floor), gz)
-    res = sim.move_to(goal, max_actions=300)
+    res = walk_to(sim, goal, max_actions=300)
     assert res.reached and res.target == goal and len(res.positions) == len(res.actions)
     assert sim.geodesic_distance(sim.pose.position, goal) < 0.3
     outside = (house.plan.footprint.x1 + 5.0, 0.0, house.plan.footprint.z1 + 5.0)
-    res = sim.move_to(outside, max_actions=300)
+    res = walk_to(sim, outside, max_actions=300)
     assert res.target != outside and sim.grid.is_navigable(res.target[0], res.target[2], sim.floor)
-    short = sim.move_to(goal, max_actions=3)
+    short = walk_to(sim, goal, max_actions=3)
     assert len(short.actions) <= 3 and not short.reached

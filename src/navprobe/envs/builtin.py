@@ -63,7 +63,7 @@ class BuiltinEnv:
     def move_to(self, point, max_actions: int) -> MoveOutcome:
         sim = self._live()
         follower = ShortestPathFollower(sim, self.stop_radius)
-        target = sim._reachable_target(point)
+        target = sim.reachable_target(point)
         path, frames, n = [], [], 0
         while n < max_actions and not self.done:
             a = follower.next_action(target)

@@ -1,9 +1,12 @@
 """A shortest-path follower, as Habitat's ShortestPathFollower: discrete actions along
-the geodesic towards a goal until within `goal_radius` (geodesic metres)."""
+the geodesic towards a goal until within `goal_radius` (geodesic metres), and
+`walk_to`, the simulator's move to a point with it. The follower drives a `Simulator`;
+the simulator knows nothing of it."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -13,6 +16,37 @@ from navprobe.sim.simulator import Action, Simulator
 
 LOOKAHEAD_CELLS = 40  # how far along the descent path an aim point may lie (2 m at 5 cm)
 NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """Outcome of `walk_to`: the actions taken and where they led."""
+
+    target: tuple[float, float, float]  # the goal actually pursued (snapped if needed)
+    actions: list[int]
+    positions: list[tuple[float, float, float]]  # after each action
+    reached: bool  # within the follower's goal radius of `target`
+
+
+def walk_to(sim: Simulator, point, max_actions: int = 100, goal_radius: float = 0.3) -> MoveResult:
+    """Walk `sim`'s agent towards `point` with the shortest-path follower until within
+    `goal_radius` (geodesic metres) or `max_actions` actions; no STOP is emitted.
+
+    A goal off the navigable space, or unreachable from here, is replaced by the
+    nearest navigable point of the agent's own connected region.
+    """
+    target = sim.reachable_target(point)
+    follower = ShortestPathFollower(sim, goal_radius)
+    actions, positions = [], []
+    while len(actions) < max_actions:
+        a = follower.next_action(target)
+        if a is None:
+            break
+        sim.step(a)
+        actions.append(int(a))
+        positions.append(sim.pose.position)
+    reached = sim.geodesics.distance(sim.pose.xyz, target) < goal_radius
+    return MoveResult(target, actions, positions, reached)
 
 
 class ShortestPathFollower:

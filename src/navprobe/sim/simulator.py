@@ -5,6 +5,9 @@ MOVE_FORWARD advances `forward_step` metres along the heading unless geometry is
 the way, in which case the agent stops at the last free point (no sliding). Turns
 change the yaw by `turn_deg` degrees (TURN_LEFT is positive yaw, about +y). Positions
 are the agent's base on the walking surface, Habitat world frame.
+
+The simulator steps; walking to a point is the shortest-path follower's job
+(`sim.follower`, which drives a simulator and is above it).
 """
 
 from __future__ import annotations
@@ -42,16 +45,6 @@ class SimConfig:
     def __post_init__(self) -> None:
         if self.forward_step <= 0 or not 0 < self.turn_deg <= 180:
             raise ValueError("forward_step must be > 0 and turn_deg in (0, 180]")
-
-
-@dataclass(frozen=True)
-class MoveResult:
-    """Outcome of `Simulator.move_to`: the actions taken and where they led."""
-
-    target: tuple[float, float, float]  # the goal actually pursued (snapped if needed)
-    actions: list[int]
-    positions: list[tuple[float, float, float]]  # after each action
-    reached: bool  # within the follower's goal radius of `target`
 
 
 @dataclass(frozen=True)
@@ -144,30 +137,9 @@ class Simulator:
             return 0
         return floor
 
-    def move_to(self, point, max_actions: int = 100, goal_radius: float = 0.3) -> MoveResult:
-        """Walk towards `point` with the shortest-path follower until within `goal_radius`
-        (geodesic metres) or `max_actions` actions; no STOP is emitted.
-
-        A goal off the navigable space, or unreachable from here, is replaced by the
-        nearest navigable point of the agent's own connected region.
-        """
-        from navprobe.sim.follower import ShortestPathFollower
-
-        target = self._reachable_target(point)
-        follower = ShortestPathFollower(self, goal_radius)
-        actions, positions = [], []
-        while len(actions) < max_actions:
-            a = follower.next_action(target)
-            if a is None:
-                break
-            self.step(a)
-            actions.append(int(a))
-            positions.append(self.pose.position)
-        reached = self.geodesics.distance(self._pos, target) < goal_radius
-        return MoveResult(target, actions, positions, reached)
-
-    def _reachable_target(self, point) -> tuple[float, float, float]:
-        """`point` if reachable, else the nearest cell of the agent's region on its floor."""
+    def reachable_target(self, point) -> tuple[float, float, float]:
+        """`point` if reachable, else the nearest cell of the agent's region on its floor
+        (where a move towards `point` can end)."""
         p = np.asarray(point, float)
         if math.isfinite(self.geodesics.distance(self._pos, p)):
             return tuple(float(v) for v in p)
