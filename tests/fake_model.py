@@ -7,12 +7,21 @@ reply is decided from the request's text. `ModelServer(faults)` replaces the k-t
 reply (a `Scripted` response, or a function of the valid answer); `delay_s` delays every
 reply (a slow model, for the evaluation benchmark); `stop_at` is the decision at which
 the skill policy stops (before it, it explores).
+
+`ModelServer(roles={"grounder": script, ...})` scripts replies per role and per call: for
+each request of that role (the role named by the schema, `ROLE_OF`), `script(turn)` gets
+a `Turn` (the role, `k` the 1-based count of that role's requests so far, repairs
+included, the request's text and the valid answer) and returns a reply dict, a `Scripted`
+response, or None for the valid answer. `server.turns` holds every request as a `Turn`,
+in order; `server.of(role)` those of one role.
 """
 
 from __future__ import annotations
 
 import json
 import re
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from fake_openai_server import FakeOpenAIServer, Received, Scripted, reply
 
@@ -110,21 +119,68 @@ def _executive(text: str) -> dict:
     return out
 
 
+ROLE_OF = {"InitialAgendaReply": "initial_agenda", "LandmarkCategoriesReply": "landmark_categories",
+           "PlaceMemoryReply": "place_memory", "ExecutiveReply": "executive", "EkmReply": "ekm",
+           "SkillReply": "skill_policy", "GrounderReply": "grounder"}  # fmt: skip
+REJECTED = "Your previous reply was rejected"  # how the client asks for a correction
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One request as a role script sees it."""
+
+    role: str  # "executive", "skill_policy", ... (from the schema name)
+    k: int  # 1-based: the k-th request of this role, repair requests included
+    text: str  # every text part of the conversation, in order (`user_text`)
+    answer: dict  # the valid reply `model_answer` would send
+    body: dict
+
+    @property
+    def repair(self) -> bool:
+        """The request asks to correct a rejected reply (the last message is the feedback)."""
+        last = self.body["messages"][-1]["content"]
+        return isinstance(last, str) and last.startswith(REJECTED)
+
+    @property
+    def decision(self) -> int | None:
+        """The decision the request names ("Decision 2, ..."), None if it names none."""
+        found = re.search(r"Decision (\d+)", self.text)
+        return int(found.group(1)) if found else None
+
+
+RoleScript = Callable[[Turn], "dict | Scripted | None"]
+
+
 class ModelServer(FakeOpenAIServer):
-    """Answers every role validly; `faults[k]` replaces the k-th request's answer."""
+    """Answers every role validly; `faults[k]` replaces the k-th request's answer and
+    `roles[role](turn)` a role's answers (see the module docstring)."""
 
     def __init__(self, faults: dict[int, object] | None = None, *, delay_s: float = 0.0,
-                 stop_at: int = 1):  # fmt: skip
+                 stop_at: int = 1, roles: dict[str, RoleScript] | None = None):  # fmt: skip
         super().__init__()
         self.faults = faults or {}
         self.delay_s, self.stop_at = delay_s, stop_at
+        self.roles = roles or {}
+        self.turns: list[Turn] = []
+
+    def of(self, role: str) -> list[Turn]:
+        """The requests of `role`, in order."""
+        return [t for t in self.turns if t.role == role]
 
     def respond_to(self, received: Received) -> Scripted:
         with self._lock:
             self.requests.append(received)
             k = len(self.requests)
+            answer = model_answer(received.body, self.stop_at)
+            role = ROLE_OF.get(schema_name(received.body) or "", "unknown")
+            turn = Turn(role, len(self.of(role)) + 1, user_text(received.body), answer,
+                        received.body)  # fmt: skip
+            self.turns.append(turn)
         fault = self.faults.get(k)
-        answer = model_answer(received.body, self.stop_at)
+        if fault is None and role in self.roles:
+            fault = self.roles[role](turn)
+            if isinstance(fault, dict):
+                fault = reply(fault, delay_s=self.delay_s)
         if callable(fault):
             return fault(answer)
         return fault if fault is not None else reply(answer, delay_s=self.delay_s)
