@@ -116,12 +116,12 @@ class OpenAIReasoner:
             "kind": ctx.kind,
             "goal": ctx.goal,
             "decision": str(ctx.decision),
-            "place": _place(ctx.node_id, ctx.floor, ctx.pose),
+            "place": _place(ctx.node_id, ctx.floor, ctx.pose, ctx.stored),
             "stairs": "yes" if ctx.stairs_visible else "no",
             "task_state": ctx.task_state.render() if ctx.task_state else "not kept",
             "assessment": ctx.assessment,
             "conclusions": _conclusions(ctx.conclusions),
-            "visited": _visited(ctx.graph, ctx.node_id, ctx.pose),
+            "visited": _visited(ctx.graph, ctx.node_id, ctx.pose, ctx.stored),
             "candidates": _candidate_counts(ctx.candidates),
             "detections": _detections(ctx.detections),
             "working_memory": ctx.working_memory.text(),
@@ -225,8 +225,11 @@ def _viewpoint(ctx: SkillContext) -> str:
             "moved: a waypoint chosen here is reached from the robot's real pose")  # fmt: skip
 
 
-def _place(node_id: str, floor: int, pose: Pose) -> str:
-    return f"{node_id}, floor {floor}, {_where(pose)}"
+def _place(node_id: str, floor: int, pose: Pose, stored: bool = False) -> str:
+    """Where the reasoning happens; after a Backtrack switch (`stored`), a place the
+    robot is not at."""
+    where = f"{node_id} (its stored views; the robot is not here)" if stored else node_id
+    return f"{where}, floor {floor}, {_where(pose)}"
 
 
 def _where(pose: Pose) -> str:
@@ -275,15 +278,15 @@ def _conclusions(conclusions: Sequence[Conclusion]) -> str:
     return "\n".join(lines) or "none (no retrieval in this decision)"
 
 
-def _visited(graph: EpisodicGraph, here: str, pose: Pose) -> str:
-    """Visited places with their floor and distance from the current pose."""
-    places = []
+def _visited(graph: EpisodicGraph, here: str, pose: Pose, stored: bool = False) -> str:
+    """Visited places with their floor and distance from the current pose, or after a
+    Backtrack switch (`stored`) from the planning viewpoint `here`, where the robot is not."""
+    places, suffix = [], f" from {here}" if stored else ""
     for n in graph.nodes.values():
-        where = (
-            "current"
-            if n.node_id == here
-            else f"{ground_distance(n.pose.position, pose.position):.1f} m"
-        )
+        if n.node_id == here:
+            where = "planning viewpoint, the robot is not here" if stored else "current"
+        else:
+            where = f"{ground_distance(n.pose.position, pose.position):.1f} m{suffix}"
         places.append(f"{n.node_id} (floor {n.floor}, {where})")
     return ", ".join(places) or "none"
 
