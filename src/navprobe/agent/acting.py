@@ -201,14 +201,15 @@ def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | Non
     return cands, draw_views(place.views, cands, None, boxes), draw_bev(mem.occupancy, cands)
 
 
-def climb_stairs(env: Environment, mem: EpisodeMemory, move: StairMove, axis: np.ndarray,
-                 summary: dict, cfg: AgentConfig) -> StairMove:  # fmt: skip
+def climb_stairs(env: Environment, mem: EpisodeMemory, move: StairMove,
+                 region: StairRegion | None, axis: np.ndarray, summary: dict,
+                 cfg: AgentConfig) -> StairMove:  # fmt: skip
     """After a VerticalMove's approach (`mem.last_outcome`, its trace `summary`), climb
     on to the next landing; the approach and the climb become one move in memory and in
     `summary` (actions, reached, truncated, frame_ids, path)."""
     approach = mem.last_outcome
     at = approach.path[-1].xyz if approach and approach.path else env_position(mem)
-    climb(lambda p, n: env.move_to(p, n), move, at, axis, cfg)
+    climb(lambda p, n: env.move_to(p, n), move, at, region, axis, cfg)
     new_ids = tuple(mem.store.add_frame(f) for o in move.outcomes for f in o.frames)
     mem.last_outcome = merged([approach, *move.outcomes], move.climbed)
     mem.last_frame_ids = (*mem.last_frame_ids, *new_ids)

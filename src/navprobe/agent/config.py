@@ -33,7 +33,7 @@ class AgentConfig(BaseModel):
     # VerticalMove's climb after its approach (agent/stairs.py); metres, actions
     stair_step_m: float = Field(0.75, gt=0.0)  # length of one move along the flight
     stair_slope: float = Field(0.7, gt=0.0)  # rise per run assumed before it is measured
-    stair_move_actions: int = Field(40, ge=1)  # actions of one stair move at most
+    stair_move_actions: int = Field(24, ge=1)  # actions of one stair move at most
     stair_max_actions: int = Field(120, ge=1)  # actions of the whole climb at most
     detector_threshold: float = Field(0.6, ge=0.0, le=1.0)
     detector_seed: int = 0

@@ -231,12 +231,12 @@ class Decision:
         start = self.mem.graph.nodes[self.place.node_id]
         self._move(found.candidate)
         move = StairMove(action.direction, start.floor, start.pose.xyz[1])
-        axis = region.axis if region is not None and region.axis is not None else None
+        axis = region.axis if region is not None else None
         if axis is None:  # from the place planned from towards the grounded point
             d = np.subtract(found.candidate.position, node.pose.xyz)[[0, 2]]
             axis = d / max(float(np.hypot(*d)), 1e-6)
         summary = self.step.action["outcome"]
-        climb_stairs(self.env, self.mem, move, axis, summary, self.cfg)
+        climb_stairs(self.env, self.mem, move, region, axis, summary, self.cfg)
         self.step.data["stair_move"] = move.to_dict()
         summary["stair_move"] = move.outcome
         self.mem.last_vertical = move

@@ -2,18 +2,22 @@
 
 Stair region: the pixels of the stairs detections' boxes in the planning views with a
 valid depth, back-projected, on the flight's side of the base height (up: from the
-floor to `MAX_RISE_M` above it; down: the floor and below it), painted on the base's
-level of the occupancy map and closed over small gaps. The box's bottom rows reach the
+floor to `MAX_RISE_M` above it; down: the floor and below it), kept when they lie on
+the floor or on the flight's plane (a RANSAC fit of the sloped plane most of them lie
+near: walls and railings in the box are dropped), painted on the base's level of the
+occupancy map and closed over small gaps. The box's bottom rows reach the
 floor at the foot of an up flight (or at the top edge of a down one), so the region
 joins the floor the agent stands on. FSS treats it as traversable (`extra_traversable`)
 so that the VerticalMove's candidates lie on and beyond the stairs.
 
-Climb: after the approach, short moves (`stair_step_m`) along the flight's axis, each
+Climb: after the approach, when the flight's first steps were seen, a move to the floor
+in line with the flight before its edge and one onto those steps (a flight is entered
+at its end, not over a railing); then short moves (`stair_step_m`) along its axis, each
 aimed at the height the flight's slope predicts (so a navmesh snaps the target onto
 the stair surface, not onto the floor under it), until a move leaves the base height
-unchanged. The axis is first estimated from the stair points (from their nearer half
-to their farther half along the climb) and then follows the agent's own motion; the
-slope starts at `stair_slope` and follows the rise per run measured on the flight.
+unchanged. The axis and slope are first the flight plane's gradient (without a plane:
+towards the grounded point, and `stair_slope`), then follow the agent's own motion
+and the rise per run it measured on the flight.
 Outcomes: "climbed" (off the flight more than `CLIMB_M` higher / lower), "not on
 stairs" (no rise in the first flat moves), "no floor change" (the rise stopped short),
 "wrong way", "blocked" (no progress), "budget" (the climb's or the episode's actions).
@@ -42,18 +46,28 @@ ON_FLIGHT_M = 0.05  # a move that changes the base height by more is on the flig
 NO_PROGRESS_M = 0.1  # a move shorter than this (horizontal) made no progress
 FLAT_MOVES = 2  # flat moves in a row that end a climb that never (or no longer) rises
 CLOSE_CELLS = 2  # closing of the region's cells over gaps between back-projected pixels
+PLANE_TOL_M = 0.2  # stair points this close to the flight's plane lie on it (a step's
+# tread and riser deviate from their mean plane by up to half a rise)
+SLOPE_RANGE = (0.3, 1.5)  # rise per run of a flight's plane
+MIN_PLANE_POINTS = 50
+PLANE_SAMPLE = 3000  # points the plane is fitted to at most
+PLANE_TRIALS = 200
+ENTRY_BAND_M = (0.2, 0.7)  # heights along the climb of a flight's first steps
+LINE_UP_M = 0.5  # the floor point lined up with a flight lies this far before its edge
 
 
 @dataclass(frozen=True)
 class StairRegion:
     """The detected stairs on the map: `mask` of the level at base height `floor_y`
-    (metres), the `axis` (x, z) unit vector of travel along the flight (None when too
-    few points), and the number of stair `points` it was built from."""
+    (metres); the `axis` (x, z) unit vector of travel along the flight and its `slope`
+    (rise per run), both None when no flight plane was found; the `entry` point
+    (x, y, z) on its first steps, if seen."""
 
     mask: np.ndarray
     floor_y: float
     axis: np.ndarray | None
-    points: int
+    slope: float | None
+    entry: np.ndarray | None = None
 
     def contains(self, occupancy: OccupancyMap, xyz: Sequence[float], margin_m: float) -> bool:
         """Whether a world point lies within `margin_m` of the region."""
@@ -71,47 +85,101 @@ def stair_region(occupancy: OccupancyMap, views: Sequence[View],
     `direction` ("up" | "down"); None without stairs pixels of valid depth."""
     base = pose.xyz[1]
     sign = 1.0 if direction == "up" else -1.0
-    mask, pts = None, []
-    for det in (d for d in detections if d.category == STAIRS):
-        view = views[det.view]
-        pixels, world = _stair_pixels(view, det.box, base, sign)
-        if not pixels.any():
-            continue
-        cells = occupancy.pixel_mask(view, pixels, at_y=base)
-        mask = cells if mask is None else mask | cells
-        pts.append(world)
-    if mask is None:
+    found = [(views[d.view], *_stair_pixels(views[d.view], d.box, base, sign))
+             for d in detections if d.category == STAIRS]  # fmt: skip
+    found = [(v, px, w) for v, px, w in found if px.any()]
+    if not found:
         return None
+    plane = _flight_plane(np.vstack([w[px] for _, px, w in found]), base, sign)
+    mask, flight = None, []
+    for view, px, world in found:
+        if plane is not None:  # the floor and the flight's surface, not walls or railings
+            on = px & (np.abs(_residual(plane, world)) < PLANE_TOL_M) & ~_floor(world, base)
+            flight.append(world[on])
+            px = px & (_floor(world, base) | on)
+        cells = occupancy.pixel_mask(view, px, at_y=base)
+        mask = cells if mask is None else mask | cells
     mask = ndimage.binary_closing(mask, np.ones((3, 3)), CLOSE_CELLS) | mask
-    points = np.vstack(pts)
-    return StairRegion(mask, base, _axis(points, base, sign), len(points))
+    axis, slope = _axis(plane, sign)
+    entry = _entry(np.vstack(flight), base, sign, axis) if flight else None
+    return StairRegion(mask, base, axis, slope, entry)
+
+
+def _entry(points: np.ndarray, base: float, sign: float,
+           axis: np.ndarray | None) -> np.ndarray | None:  # fmt: skip
+    """Where a climb enters the flight: on its first steps (its points within
+    `ENTRY_BAND_M` of the base height along the climb: their mean position along the
+    axis and height), midway across it (between the 5th and 95th percentiles of all its
+    points across the axis). (x, y, z), or None with too few points."""
+    q = sign * (points[:, 1] - base)
+    near = points[(q > ENTRY_BAND_M[0]) & (q < ENTRY_BAND_M[1])]
+    if axis is None or len(near) < 10:
+        return None
+    across = np.array([-axis[1], axis[0]])
+    lateral = points[:, [0, 2]] @ across
+    middle = 0.5 * (np.percentile(lateral, 5) + np.percentile(lateral, 95))
+    xz = float(near[:, [0, 2]].mean(axis=0) @ axis) * axis + middle * across
+    return np.array([xz[0], near[:, 1].mean(), xz[1]])
 
 
 def _stair_pixels(view: View, box, base: float, sign: float) -> tuple[np.ndarray, np.ndarray]:
     """Pixel mask (H, W) of a box's pixels with valid depth on the flight's side of the
-    base height, and their world points (N, 3)."""
+    base height, and the view's world points (H, W, 3)."""
     x0, y0, x1, y1 = (round(v) for v in box)
     inside = np.zeros(view.depth.shape, bool)
-    inside[max(y0, 0) : y1, max(x0, 0) : x1] = True
+    inside[max(y0, 0) : y1 + 1, max(x0, 0) : x1 + 1] = True
     valid = (view.depth > view.min_depth) & (view.depth < view.max_depth)
     world = backproject(view.depth, view.intrinsics, view.cam_to_world)
     q = sign * (world[..., 1] - base)  # height along the climb
-    keep = inside & valid & (q >= -FLOOR_BAND_M) & (q <= MAX_RISE_M)
-    return keep, world[keep]
+    return inside & valid & (q >= -FLOOR_BAND_M) & (q <= MAX_RISE_M), world
 
 
-def _axis(points: np.ndarray, base: float, sign: float) -> np.ndarray | None:
-    """Unit (x, z) from the nearer to the farther half (along the climb) of the stair
-    points off the floor; None with fewer than 20 of them."""
+def _floor(world: np.ndarray, base: float) -> np.ndarray:
+    return np.abs(world[..., 1] - base) < FLOOR_BAND_M
+
+
+def _residual(plane: np.ndarray, world: np.ndarray) -> np.ndarray:
+    """Height (m) of points (..., 3) above the plane y = a x + b z + c, (a, b, c)."""
+    return world[..., 1] - (plane[0] * world[..., 0] + plane[1] * world[..., 2] + plane[2])
+
+
+def _flight_plane(points: np.ndarray, base: float, sign: float) -> np.ndarray | None:
+    """The sloped plane y = a x + b z + c (a, b, c) that most stair points off the floor
+    lie near (RANSAC, slope between `SLOPE_RANGE`): the treads and risers of a straight
+    flight; walls and railings are not sloped planes. None with too few inliers."""
     q = sign * (points[:, 1] - base)
-    off = points[q > FLOOR_BAND_M]
-    if len(off) < 20:
+    pts = points[q > FLOOR_BAND_M]
+    if len(pts) < MIN_PLANE_POINTS:
         return None
-    qo = sign * (off[:, 1] - base)
-    mid = np.median(qo)
-    d = off[qo > mid][:, [0, 2]].mean(axis=0) - off[qo <= mid][:, [0, 2]].mean(axis=0)
-    n = float(np.hypot(*d))
-    return d / n if n > 1e-6 else None
+    rng = np.random.default_rng(0)
+    pts = pts[rng.permutation(len(pts))[:PLANE_SAMPLE]]
+    design = np.column_stack([pts[:, 0], pts[:, 2], np.ones(len(pts))])
+    best, best_n = None, MIN_PLANE_POINTS - 1
+    for _ in range(PLANE_TRIALS):
+        pick = rng.choice(len(pts), 3, replace=False)
+        try:
+            plane = np.linalg.solve(design[pick], pts[pick, 1])
+        except np.linalg.LinAlgError:
+            continue
+        if not SLOPE_RANGE[0] <= np.hypot(plane[0], plane[1]) <= SLOPE_RANGE[1]:
+            continue
+        n = int((np.abs(_residual(plane, pts)) < PLANE_TOL_M).sum())
+        if n > best_n:
+            best, best_n = plane, n
+    if best is None:
+        return None
+    inl = np.abs(_residual(best, pts)) < PLANE_TOL_M
+    return np.linalg.lstsq(design[inl], pts[inl, 1], rcond=None)[0]
+
+
+def _axis(plane: np.ndarray | None, sign: float) -> tuple[np.ndarray | None, float | None]:
+    """Unit (x, z) of travel along the flight (uphill for up, downhill for down) and the
+    rise per run, from the flight's plane."""
+    if plane is None:
+        return None, None
+    g = np.asarray(plane[:2], float)
+    slope = float(np.hypot(*g))
+    return sign * g / slope, slope
 
 
 @dataclass
@@ -153,20 +221,24 @@ class StairMove:
 Walk = Callable[[tuple[float, float, float], int], MoveOutcome]
 
 
-def climb(walk: Walk, move: StairMove, at: np.ndarray, axis: np.ndarray,
-          cfg: AgentConfig) -> StairMove:  # fmt: skip
+def climb(walk: Walk, move: StairMove, at: np.ndarray, region: StairRegion | None,
+          axis: np.ndarray, cfg: AgentConfig) -> StairMove:  # fmt: skip
     """Continue from the base point `at` (x, y, z) along `axis` (x, z) until off the
-    flight; `walk(target, max_actions)` is the environment's move. Fills `move`."""
+    flight, first lining up with it and entering it at the region's entry point when
+    there is one; `walk(target, max_actions)` is the environment's move. Fills `move`."""
     sign = 1.0 if move.direction == "up" else -1.0
-    pos, slope, flat, rose = np.asarray(at, float), cfg.stair_slope, 0, False
+    pos, flat, rose = np.asarray(at, float), 0, False
+    slope = region.slope if region is not None and region.slope else cfg.stair_slope
+    plan = _line_up(region, axis, slope, pos[1])
     outcome = None
     while outcome is None:
         left = cfg.stair_max_actions - move.actions
         if left <= 0:
             outcome = "budget"
             break
+        planned = bool(plan)
         step = cfg.stair_step_m
-        target = pos + step * np.array([axis[0], sign * slope, axis[1]])
+        target = plan.pop(0) if plan else pos + step * np.array([axis[0], sign * slope, axis[1]])
         out = walk(tuple(float(v) for v in target), min(left, cfg.stair_move_actions))
         move.outcomes.append(out)
         move.actions, move.moves = move.actions + out.actions, move.moves + 1
@@ -179,7 +251,9 @@ def climb(walk: Walk, move: StairMove, at: np.ndarray, axis: np.ndarray,
         elif abs(dy) > ON_FLIGHT_M:
             rose, flat = True, 0
             slope = float(np.clip(abs(dy) / max(run, 1e-3), 0.3, 1.2))
-            axis = _follow(axis, new - pos, run)
+            axis = axis if planned else _follow(axis, new - pos, run)
+        elif planned:
+            pass  # lining up on the floor before the flight
         elif run < NO_PROGRESS_M:
             outcome = "blocked"
         else:
@@ -193,11 +267,26 @@ def climb(walk: Walk, move: StairMove, at: np.ndarray, axis: np.ndarray,
     return move
 
 
+def _line_up(region: StairRegion | None, axis: np.ndarray, slope: float,
+             base: float) -> list[np.ndarray]:  # fmt: skip
+    """Targets (x, y, z) before the stair moves: a floor point `LINE_UP_M` before the
+    flight's edge on its axis through the entry point, then the entry point; none
+    without an entry point."""
+    entry = None if region is None else region.entry
+    if entry is None:
+        return []
+    back = abs(entry[1] - base) / slope + LINE_UP_M
+    start = entry - back * np.array([axis[0], 0.0, axis[1]])
+    return [np.array([start[0], base, start[2]]), np.asarray(entry, float)]
+
+
 def _follow(axis: np.ndarray, delta: np.ndarray, run: float) -> np.ndarray:
-    """The axis turned halfway towards the horizontal motion `delta` (x, y, z)."""
-    if run < NO_PROGRESS_M:
+    """The axis turned halfway towards the horizontal motion `delta` (x, y, z), when that
+    motion went roughly along it (within 60 degrees)."""
+    motion = delta[[0, 2]] / max(run, 1e-6)
+    if run < NO_PROGRESS_M or float(motion @ axis) < 0.5:
         return axis
-    d = 0.5 * axis + 0.5 * delta[[0, 2]] / run
+    d = 0.5 * axis + 0.5 * motion
     return d / max(float(np.hypot(*d)), 1e-6)
 
 
