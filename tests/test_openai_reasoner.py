@@ -194,6 +194,11 @@ def sent_size(image: np.ndarray) -> tuple[int, int]:
     return fit_size(image.shape[1], image.shape[0])
 
 
+def own_size(image: np.ndarray) -> tuple[int, int]:
+    """Memory evidence goes out at its own size (`memory.evidence` scales, then draws)."""
+    return image.shape[1], image.shape[0]
+
+
 def legible_size(bev: np.ndarray) -> tuple[int, int]:
     """A labelled BEV goes out at its own size (up to BEV_MAX_SIZE), not the views'."""
     return fit_size(bev.shape[1], bev.shape[0], BEV_MAX_SIZE)
@@ -311,7 +316,7 @@ def test_evidence_is_attached_once_then_only_the_inspected_bev(server, reasoner,
     result = reasoner.executive(ctx, check=lambda _r: None)
     assert result.reply.conclusion == Conclusion(**conclusion)
     first = server.requests[0]
-    evidence = [sent_size(im.image) for im in batch.images]
+    evidence = [own_size(im.image) for im in batch.images]  # drawn legible, not shrunk
     assert len(evidence) == 5
     assert image_sizes(first) == [*evidence, *[VIEW_SIZE] * 4, sent_size(bev)]
     user = text(first)
@@ -336,7 +341,7 @@ def test_full_graph_preloads_every_field_and_no_task_state_keeps_nothing(server,
     server.script(reply(QUIET))
     assert reasoner.executive(ctx, check=lambda _r: None).ok
     request = server.requests[0]
-    assert image_sizes(request) == [*(sent_size(im) for im in preloaded), *[VIEW_SIZE] * 4]
+    assert image_sizes(request) == [*(own_size(im) for im in preloaded), *[VIEW_SIZE] * 4]
     user = text(request)
     assert full.text in user and "Retrieval allowed: no" in user
     assert "Task state:\nnot kept" in user

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import pytest
 
@@ -16,13 +17,19 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import MoveOutcome
 from navprobe.memory.ekm import apply_operations, ekm_context
 from navprobe.memory.errors import RequestError
-from navprobe.memory.evidence import CAPTION_BAND, SHEET_COLUMNS, path_points, project_to_view
+from navprobe.memory.evidence import (
+    CAPTION_BAND,
+    MOVEMENT_TILE,
+    SHEET_COLUMNS,
+    path_points,
+    project_to_view,
+)
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import FIELDS, MemoryIndex, build_index
 from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore
 from navprobe.memory.retrieval import Retriever, Workspace, ref_ranges
-from test_memory_graph import CAMERA, explore, start_views, walk_episode
+from test_memory_graph import explore, start_views, walk_episode
 
 ALL_FIELDS = sorted({f for fields in FIELDS.values() for f in fields} | {"depth"})
 BACKGROUND = 235
@@ -132,15 +139,11 @@ def _check_drawing(graph, bev, kind, ref, name, info, images) -> None:
         sheet, cols = images[0].image, min(info.count, SHEET_COLUMNS)
         assert images[0].records == tuple(info.records)
         rows = math.ceil(info.count / cols)
-        assert sheet.shape[:2] == (
-            rows * CAMERA.height + (rows - 1) * 4,
-            cols * CAMERA.width + (cols - 1) * 4,
-        )
-        last = store.rgb(info.records[-1]).astype(int)
+        tw, th = MOVEMENT_TILE  # the camera's 16:9 frames scaled to cover a tile
+        assert sheet.shape[:2] == (rows * th + (rows - 1) * 4, cols * tw + (cols - 1) * 4)
+        last = cv2.resize(store.rgb(info.records[-1]), (tw, th), interpolation=cv2.INTER_LINEAR)
         r, c = divmod(info.count - 1, cols)
-        tile = sheet[r * (CAMERA.height + 4) :, c * (CAMERA.width + 4) :][
-            : CAMERA.height, : CAMERA.width
-        ]
+        tile = sheet[r * (th + 4) :, c * (tw + 4) :][:th, :tw]
         assert np.array_equal(tile[40:], last[40:])  # the last key frame, below its caption
     else:
         lm = graph.landmarks[ref]

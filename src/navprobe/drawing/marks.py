@@ -52,14 +52,15 @@ def labelled_square(img: np.ndarray, uv, label: str, half: int = 7,
 
 
 def labelled_box(img: np.ndarray, box: Sequence[int], label: str,
-                 color: Color = (255, 200, 0)) -> np.ndarray:  # fmt: skip
-    """A rectangle (x0, y0, x1, y1) with a label on a filled tab above it."""
+                 color: Color = (255, 200, 0), scale: float = 0.5) -> np.ndarray:  # fmt: skip
+    """A rectangle (x0, y0, x1, y1) with a label (font `scale`) on a filled tab above it."""
     x0, y0, x1, y1 = (int(v) for v in box)
     cv2.rectangle(img, (x0, y0), (x1, y1), color, 2)
-    (tw, th), _ = cv2.getTextSize(label, FONT, 0.5, 1)
+    weight = _weight(scale)
+    (tw, th), _ = cv2.getTextSize(label, FONT, scale, weight)
     top = max(y0 - th - 6, 0)
     cv2.rectangle(img, (x0, top), (x0 + tw + 6, top + th + 6), color, -1)
-    cv2.putText(img, label, (x0 + 3, top + th + 2), FONT, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, label, (x0 + 3, top + th + 2), FONT, scale, (0, 0, 0), weight, cv2.LINE_AA)
     return img
 
 
@@ -75,9 +76,22 @@ def polyline(img: np.ndarray, points: Sequence[Sequence[float]], color: Color,
     return img
 
 
-def caption(img: np.ndarray, text: str, color: Color = (255, 255, 255)) -> np.ndarray:
-    """A caption on a dark band at the image's top-left corner."""
-    (tw, th), _ = cv2.getTextSize(text, FONT, 0.6, 1)
+def caption(img: np.ndarray, text: str, color: Color = (255, 255, 255),
+            scale: float = 0.6) -> np.ndarray:  # fmt: skip
+    """A caption (font `scale`) on a dark band at the image's top-left corner."""
+    weight = _weight(scale)
+    (tw, th), _ = cv2.getTextSize(text, FONT, scale, weight)
     cv2.rectangle(img, (0, 0), (tw + 10, th + 10), (0, 0, 0), -1)
-    cv2.putText(img, text, (5, th + 5), FONT, 0.6, color, 1, cv2.LINE_AA)
+    cv2.putText(img, text, (5, th + 5), FONT, scale, color, weight, cv2.LINE_AA)
     return img
+
+
+def caption_height(scale: float) -> int:
+    """The rows `caption` covers at font `scale`."""
+    return cv2.getTextSize("Ag", FONT, scale, _weight(scale))[0][1] + 10
+
+
+def _weight(scale: float) -> int:
+    """Stroke thickness of text at font `scale`: 1 up to the small default sizes, 2 from
+    the legible label size (0.7, about 15 px tall) up."""
+    return 1 if scale < 0.65 else 2

@@ -3,6 +3,11 @@
 World frame: Habitat (y up, metres); headings are world yaws in degrees (about +y, 0
 faces -z, positive turns left). Pixel coordinates: u right, v down, origin top-left.
 The BEV comes from the occupancy map through the small `BevCanvas` contract.
+
+Evidence images are meant to be read at their own size: camera views are scaled to fit
+`VIEW_SIZE` and movement key frames to cover `MOVEMENT_TILE` first, and only then are
+boxes, paths, markers and captions drawn, at fixed sizes whose text is at least
+`LABEL_MIN_PX` tall.
 """
 
 from __future__ import annotations
@@ -19,15 +24,27 @@ import numpy as np
 from navprobe.core.camera import project
 from navprobe.core.geometry import Pose, wrap_angle
 from navprobe.drawing.frames import tile
-from navprobe.drawing.marks import caption, labelled_box, labelled_square, numbered_circle, polyline
+from navprobe.drawing.marks import (
+    caption,
+    caption_height,
+    labelled_box,
+    labelled_square,
+    numbered_circle,
+    polyline,
+)
 from navprobe.memory.graph import DIRECTIONS, EpisodicGraph, Landmark, PlaceNode, TransitionEdge
 from navprobe.memory.records import RecordStore
 
 PATH_COLOR = (255, 40, 200)
 PATH_WIDTH = {1: 1, 2: 3}  # pixels: hidden, visible
-ARROW_PX = (14, 40)  # the end arrow spans these distances before the path's end, pixels
-SHEET_COLUMNS = 3
-CAPTION_BAND = 28  # pixels above each captioned image
+ARROW_PX = (20, 48)  # the end arrow spans these distances before the path's end, pixels
+VIEW_SIZE = (640, 360)  # (width, height) a camera view is scaled to fit before drawing
+MOVEMENT_TILE = (512, 288)  # (width, height) a movement key frame covers on its sheet
+SHEET_COLUMNS = 2
+LABEL_SCALE = 0.7  # font scale of captions and box labels, drawn after scaling
+LABEL_MIN_PX = 14  # their text is at least this tall
+NODE_CIRCLE_PX = 18  # radius of a node's numbered circle on a view (label >= 14 px)
+CAPTION_BAND = caption_height(LABEL_SCALE)  # pixels above each captioned image
 MIN_DEPTH = 0.1  # metres in front of the camera
 DEPTH_TOLERANCE = 0.2  # metres
 FREE_DEPTH_SHARE = 0.98  # stored depth >= this share of max_depth: nothing was hit
@@ -158,9 +175,9 @@ def node_landmarks(graph: EpisodicGraph, node: PlaceNode) -> list[EvidenceImage]
     """The node's views that hold detections, with a box per detected landmark."""
     out = []
     for k in sorted({d.view for d in node.detections}):
-        img = _view(graph, node, k)
+        img, s = _scaled_view(graph, node, k)
         for det in (d for d in node.detections if d.view == k):
-            _box(img, graph.landmarks[det.landmark_id], det.box)
+            _box(img, graph.landmarks[det.landmark_id], det.box, s)
         label = f"{node.node_id} {DIRECTIONS[k]} landmarks"
         out.append(_evidence(node.node_id, "landmarks", label, img, (node.obs_ids[k],)))
     return out
@@ -171,11 +188,11 @@ def edge_view(graph: EpisodicGraph, edge: TransitionEdge, view: int) -> Evidence
     thin where hidden behind geometry), an arrow at its end and the target node's number
     where that lies inside the image."""
     node = graph.nodes[edge.source]
-    img = _view(graph, node, view)
+    img, s = _scaled_view(graph, node, view)
     proj = project_to_view(graph.store, node.obs_ids[view], path_points(edge))
-    _draw_path(img, proj.uv, proj.front, proj.visible)
+    _draw_path(img, proj.uv * s, proj.front, proj.visible)
     if proj.inside[-1]:
-        numbered_circle(img, proj.uv[-1], _number(edge.target), radius=10)
+        numbered_circle(img, proj.uv[-1] * s, _number(edge.target), radius=NODE_CIRCLE_PX)
     label = (
         f"{edge.edge_id} {edge.source}->{edge.target} seen from {edge.source} {DIRECTIONS[view]}"
     )
@@ -189,16 +206,18 @@ def edge_trajectory(graph: EpisodicGraph, edge: TransitionEdge, bev: BevCanvas) 
 
 
 def movement_sheet(
-    graph: EpisodicGraph, edge: TransitionEdge, frame_ids: Sequence[str], thumb_width: int
+    graph: EpisodicGraph, edge: TransitionEdge, frame_ids: Sequence[str]
 ) -> EvidenceImage:
-    """Key frames of the move tiled in order, each captioned with its rank and its
-    straight-line distance from the start (metres); frames are scaled to `thumb_width`."""
+    """Key frames of the move tiled in order (`SHEET_COLUMNS` a row), each scaled to cover
+    `MOVEMENT_TILE` and then captioned with its rank and its straight-line distance from
+    the start (metres). The sheet is larger than a camera view: it is read at its size."""
     start = edge.path[0].position
     thumbs = []
     for i, fid in enumerate(frame_ids):
-        img = _thumb(graph.store.rgb(fid), thumb_width)
+        img = _cover(graph.store.rgb(fid), MOVEMENT_TILE)
         d = ground_distance(graph.store.frame_pose(fid).position, start)
-        thumbs.append(caption(img, f"{edge.edge_id} {i + 1}/{len(frame_ids)} {d:.1f} m"))
+        text = f"{edge.edge_id} {i + 1}/{len(frame_ids)} {d:.1f} m"
+        thumbs.append(caption(img, text, scale=LABEL_SCALE))
     sheet = tile(thumbs, cols=min(len(thumbs), SHEET_COLUMNS))
     label = f"{edge.edge_id} movement ({len(frame_ids)} key frames)"
     return EvidenceImage(edge.edge_id, "movement_rgb", label, sheet, tuple(frame_ids))
@@ -208,8 +227,8 @@ def landmark_frames(graph: EpisodicGraph, lm: Landmark) -> list[EvidenceImage]:
     """Each kept sighting's view with the detection box."""
     out = []
     for s in lm.sightings:
-        img = _view(graph, graph.nodes[s.node_id], s.view)
-        _box(img, lm, s.box, f" {s.score:.2f}")
+        img, k = _scaled_view(graph, graph.nodes[s.node_id], s.view)
+        _box(img, lm, s.box, k, f" {s.score:.2f}")
         label = f"{lm.landmark_id} from {s.node_id} {DIRECTIONS[s.view]}"
         out.append(_evidence(lm.landmark_id, "rgb", label, img, (s.obs_id,)))
     return out
@@ -239,15 +258,27 @@ def graph_bev(graph: EpisodicGraph, bev: BevCanvas) -> EvidenceImage:
 
 
 def _view(graph: EpisodicGraph, node: PlaceNode, k: int) -> np.ndarray:
-    """A writable copy of view `k` of `node`."""
-    return np.array(graph.store.rgb(node.obs_ids[k]), copy=True)
+    """View `k` of `node` scaled to fit `VIEW_SIZE` (a writable copy)."""
+    return _scaled_view(graph, node, k)[0]
+
+
+def _scaled_view(graph: EpisodicGraph, node: PlaceNode, k: int) -> tuple[np.ndarray, float]:
+    """View `k` of `node` scaled to fit `VIEW_SIZE`, never enlarged (a writable copy), and
+    the scale factor from camera pixels to its pixels."""
+    img = graph.store.rgb(node.obs_ids[k])
+    h, w = img.shape[:2]
+    s = min(1.0, VIEW_SIZE[0] / w, VIEW_SIZE[1] / h)
+    if s == 1.0:
+        return np.array(img, copy=True), 1.0
+    size = (max(1, round(w * s)), max(1, round(h * s)))
+    return cv2.resize(img, size, interpolation=cv2.INTER_AREA), s
 
 
 def _evidence(ref: str, field: str, label: str, img: np.ndarray,
               records: tuple[str, ...] = ()) -> EvidenceImage:  # fmt: skip
     """An evidence image: `img` below a caption band, so caption and overlays never
     hide each other (the image content starts at row `CAPTION_BAND`)."""
-    band = caption(np.zeros((CAPTION_BAND, img.shape[1], 3), np.uint8), label)
+    band = caption(np.zeros((CAPTION_BAND, img.shape[1], 3), np.uint8), label, scale=LABEL_SCALE)
     return EvidenceImage(ref, field, label, np.vstack([band, img]), records)
 
 
@@ -260,8 +291,12 @@ def _color(ref: str) -> tuple[int, int, int]:
     return LANDMARK_COLORS[_number(ref) % len(LANDMARK_COLORS)]
 
 
-def _box(img: np.ndarray, lm: Landmark, box: Sequence[int], suffix: str = "") -> None:
-    labelled_box(img, box, f"{lm.landmark_id} {lm.category}{suffix}", color=_color(lm.landmark_id))
+def _box(img: np.ndarray, lm: Landmark, box: Sequence[int], scale: float = 1.0,
+         suffix: str = "") -> None:  # fmt: skip
+    """`lm`'s detection `box` (camera pixels) on `img`, a view scaled by `scale`."""
+    label = f"{lm.landmark_id} {lm.category}{suffix}"
+    scaled = [round(v * scale) for v in box]
+    labelled_box(img, scaled, label, color=_color(lm.landmark_id), scale=LABEL_SCALE)
 
 
 def _draw_path(
@@ -291,12 +326,15 @@ def _draw_path(
         polyline(img, [tail, tip], PATH_COLOR, thickness=PATH_WIDTH[1 + visible[-1]], arrow=True)
 
 
-def _thumb(img: np.ndarray, width: int) -> np.ndarray:
-    """`img` scaled to `width` pixels wide (a writable copy)."""
+def _cover(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """`img` scaled, keeping its aspect, to the smallest size at least `size` (width,
+    height) (a writable copy)."""
     h, w = img.shape[:2]
-    if w == width:
+    s = max(size[0] / w, size[1] / h)
+    target = (max(size[0], round(w * s)), max(size[1], round(h * s)))
+    if target == (w, h):
         return np.array(img, copy=True)
-    return cv2.resize(img, (width, round(h * width / w)), interpolation=cv2.INTER_AREA)
+    return cv2.resize(img, target, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
 
 
 # -- geometric records as text -----------------------------------------------------------

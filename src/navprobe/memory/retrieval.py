@@ -95,16 +95,16 @@ class EvidenceBatch:
 class Retriever:
     """Renders requested fields of the entities of one decision's index.
 
-    `bev` is the current map; move key frames are scaled to `thumb_width` pixels. A
+    `bev` is the current map; move key frames are tiled at `evidence.MOVEMENT_TILE`. A
     request's fields are attached in order while their images fit `max_images` (the
     first field always is); the rest are named as not attached, still retrievable.
     """
 
     def __init__(
-        self, graph: EpisodicGraph, index: MemoryIndex, bev: BevCanvas, thumb_width: int = 320,
+        self, graph: EpisodicGraph, index: MemoryIndex, bev: BevCanvas,
         max_images: int | None = None,
     ):  # fmt: skip
-        self.graph, self.index, self.bev, self.thumb_width = graph, index, bev, thumb_width
+        self.graph, self.index, self.bev = graph, index, bev
         self.max_images = max_images
 
     def retrieve(self, request: Mapping[str, Any] | RetrievalRequest) -> EvidenceBatch:
@@ -197,7 +197,7 @@ class Retriever:
                 return [edge_trajectory(g, g.edges[ref], self.bev)], []
             case "edge", "movement_rgb":
                 edge = g.edges[ref]
-                sheet = movement_sheet(g, edge, info.records, self.thumb_width)
+                sheet = movement_sheet(g, edge, info.records)
                 return [sheet], [key_frames_text(g, edge, info.records)]
             case _:
                 return landmark_frames(g, g.landmarks[ref]), []

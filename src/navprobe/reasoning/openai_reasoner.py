@@ -174,6 +174,13 @@ def _legible(bev: np.ndarray) -> Image:
     return Image(bev, max_size=BEV_MAX_SIZE)
 
 
+def _own_size(evidence: np.ndarray) -> Image:
+    """A memory evidence image sent at its own size: it was scaled before its labels were
+    drawn (`memory.evidence`), and a movement sheet's tiles must not shrink below
+    `MOVEMENT_TILE`."""
+    return Image(evidence, max_size=(evidence.shape[1], evidence.shape[0]))
+
+
 def _captions(images: Captioned) -> str:
     lines = [f"image {i}: {caption}" for i, (caption, _) in enumerate(images, start=1)]
     return "\n".join(lines) or "none"
@@ -195,9 +202,10 @@ def _labelled_views(views: Sequence[np.ndarray], candidates: Sequence[Candidate]
 
 def _executive_images(ctx: ExecutiveContext) -> Captioned:
     evidence = ctx.evidence.images if ctx.evidence else ()
-    images = [(f"retrieved {im.label} ({im.ref}.{im.field})", im.image) for im in evidence]
+    images = [(f"retrieved {im.label} ({im.ref}.{im.field})", _own_size(im.image))
+              for im in evidence]  # fmt: skip
     images += [
-        (f"preloaded memory image {k}", image)
+        (f"preloaded memory image {k}", _own_size(image))
         for k, image in enumerate(ctx.preloaded_images, start=1)
     ]
     images += _views(ctx.node_id, ctx.views, "current view ")
