@@ -246,14 +246,16 @@ def climb(walk: Walk, move: StairMove, at: np.ndarray, region: StairRegion | Non
         run, dy = float(np.hypot(*(new - pos)[[0, 2]])), float(new[1] - pos[1])
         if out.truncated:
             outcome = "budget"
-        elif abs(dy) > ON_FLIGHT_M and sign * dy < 0:
-            outcome = "wrong way"
+        elif planned:  # lining up and entering: judged by the moves after them
+            rose = rose or sign * dy > ON_FLIGHT_M
+        elif sign * (new[1] - move.start_y) < -ON_FLIGHT_M:
+            outcome = "wrong way"  # below the start for up, above it for down
+        elif sign * dy < -ON_FLIGHT_M:
+            pass  # a move back along the flight: the next one aims on from here
         elif abs(dy) > ON_FLIGHT_M:
             rose, flat = True, 0
             slope = float(np.clip(abs(dy) / max(run, 1e-3), 0.3, 1.2))
-            axis = axis if planned else _follow(axis, new - pos, run)
-        elif planned:
-            pass  # lining up on the floor before the flight
+            axis = _follow(axis, new - pos, run)
         elif run < NO_PROGRESS_M:
             outcome = "blocked"
         else:

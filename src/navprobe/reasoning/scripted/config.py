@@ -32,3 +32,5 @@ class ScriptedConfig:
     closer_m: float = 0.5  # a waypoint this much closer to the stop landmark is worth a move
     stuck_m: float = 0.3  # two latest places this close: the agent is stuck
     backtrack_min_m: float = 1.5  # a backtrack anchor is at least this far away
+    floor_patience: int = 8  # ObjectNav: places on a floor before the stairs in view are taken
+    stairs_above_m: float = 0.1  # stairs whose estimated centre is this far above go up

@@ -7,7 +7,10 @@ viewpoint to the latest anchor far enough away (a Backtrack within the decision)
 stuck again, it tries another direction. After grounding feedback in the decision's
 working memory it does not repeat the choice that failed: a Stop whose approach found
 no waypoint becomes a move towards the objective, and a direction that fit nothing is
-not proposed again.
+not proposed again. A VerticalMove goes to the decision when stairs are in the current
+views (it grounds it on stair candidates). ObjectNav takes the stairs in view when the
+start floor looks searched out (no frontier candidate, or `floor_patience` places);
+up or down by the detected stairs' height against the agent's base.
 """
 
 from __future__ import annotations
@@ -81,9 +84,10 @@ def settle(action: SkillAction, ctx: SkillContext, scene: Scene) -> SkillAction:
     if stuck == 1 and anchor is not None:
         return Backtrack(type="Backtrack", anchor_node_id=anchor, reason="stuck at the same place")
     if isinstance(action, VerticalMove):
-        if _fits(action.target, ctx, scene):
-            return action
-        action = _go("frontier", subgoal_id(ctx), f"no waypoint reaches {action.target}")
+        if ctx.stairs_visible and "VerticalMove" not in failed:
+            return action  # grounded on the stair candidates, which the decision samples
+        towards = "towards stairs" if scene.landmarks("stairs") else "frontier"
+        action = _go(towards, subgoal_id(ctx), f"no stair move from here to {action.target}")
     if not stuck and action.direction not in failed and _fits(action.direction, ctx, scene):
         return action
     for direction in FALLBACKS:
@@ -135,11 +139,11 @@ def _anchor(ctx: SkillContext, scene: Scene) -> str | None:
 def _failed(ctx: SkillContext) -> set[str]:
     """Choices that failed to ground earlier in this decision (every earlier choice but a
     Backtrack did: a decision goes on only after grounding feedback): "Stop" for an
-    approach, and each GoToWaypoint direction."""
+    approach, "VerticalMove", and each GoToWaypoint direction."""
     out = set()
     for skill in ctx.working_memory.data_of("skill"):
-        if skill["type"] == "Stop":
-            out.add("Stop")
+        if skill["type"] in ("Stop", "VerticalMove"):
+            out.add(skill["type"])
         elif skill["type"] == "GoToWaypoint":
             out.add(skill["direction"])
     return out
@@ -193,7 +197,7 @@ def _vln(ctx: SkillContext, scene: Scene) -> SkillAction:
     if clause.action == "stairs" and (scene.landmarks("stairs") or ctx.stairs_visible):
         stairs = scene.landmarks("stairs")
         target = scene.label(stairs[0].landmark_id) if stairs else "stairs"
-        up = clause.direction or ("down" if ctx.floor > 0 else "up")
+        up = clause.direction or _stairs_direction(ctx, scene)
         return VerticalMove(type="VerticalMove", direction=up, target=target, reason=why)
     return _go(_direction(clause, scene), step.subgoal_id, why)
 
@@ -231,7 +235,33 @@ def _stop_step(ctx: SkillContext, scene: Scene, step: Step) -> SkillAction:
     return _go("frontier", step.subgoal_id, f"{why}: {first.detail}")
 
 
+def _stairs_direction(ctx: SkillContext, scene: Scene) -> str:
+    """up when the stairs detected in the current views have their estimated centre
+    above the agent's base, else down."""
+    ys = [d.position[1] for d in ctx.detections if d.category == "stairs"]
+    return "up" if ys and max(ys) > ctx.pose.position[1] + scene.config.stairs_above_m else "down"
+
+
 # -- object goals --------------------------------------------------------------------------
+def _other_floor(ctx: SkillContext, scene: Scene, target: str) -> VerticalMove | None:
+    """Take the stairs in the current views when this floor looks searched out for the
+    target: no frontier candidate is left, or `floor_patience` places were visited on
+    it. Only from the floor the episode started on (once on another floor the search
+    stays there), and not right after a stair move that failed."""
+    floors = {n.floor for n in ctx.graph.nodes.values()}
+    failed = any(not e.get("changed") for e in ctx.working_memory.data_of("stairs"))
+    if not ctx.stairs_visible or ctx.stored or len(floors) > 1 or failed:
+        return None
+    here = sum(n.floor == ctx.floor for n in ctx.graph.nodes.values())
+    frontier = any(c.source == "frontier" for c in ctx.candidates)
+    if frontier and here < scene.config.floor_patience:
+        return None
+    why = "no frontier is left here" if not frontier else f"{here} places searched here"
+    reason = f"no {target} on this floor yet; {why}"
+    return VerticalMove(type="VerticalMove", direction=_stairs_direction(ctx, scene),
+                        target="the stairs", reason=reason)  # fmt: skip
+
+
 def _objectnav(ctx: SkillContext, scene: Scene) -> SkillAction:
     target = target_category(ctx.task_state.goal if ctx.task_state else ctx.goal)
     if ctx.task_state is None:
@@ -239,6 +269,8 @@ def _objectnav(ctx: SkillContext, scene: Scene) -> SkillAction:
         ref = found[0].landmark_id if found else None
         if ref is not None and verify(scene, ref, target).confirmed:
             return approach(ctx, scene, ref, scene.config.objectnav_stop_m, "search")
+        if ref is None and (climb := _other_floor(ctx, scene, target)) is not None:
+            return climb
         where = f"towards {scene.label(ref)}" if ref else "frontier"
         return _go(where, "search", f"looking for a {target}")
     agenda = ctx.task_state.agenda
@@ -255,4 +287,6 @@ def _objectnav(ctx: SkillContext, scene: Scene) -> SkillAction:
     far = ref is not None and scene.distance(ref) > scene.config.pass_radius_m
     if ref is not None and (name in ("stop", "inspect") or far):
         return _go(f"towards {scene.label(ref)}", sg.subgoal_id, sg.content)
+    if name == "explore" and (climb := _other_floor(ctx, scene, target)) is not None:
+        return climb
     return _go("frontier", sg.subgoal_id, sg.content)
