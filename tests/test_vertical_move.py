@@ -32,6 +32,7 @@ from navprobe.reasoning.openai_reasoner import OpenAIReasoner
 from navprobe.reasoning.roles import ROLES, SkillReply, VerticalMove
 from navprobe.sim.episodes import iter_episodes
 from navprobe.sim.house import generate_house
+from navprobe.viz.html.site import write_episode_site
 from test_decision_loop import Forcing
 
 CAM = CameraConfig(width=320, height=180)
@@ -100,6 +101,8 @@ def test_a_vertical_move_changes_floor_with_a_node_there_and_a_stairs_edge(tmp_p
     assert path[-1][1] == pytest.approx(move["end_height"], abs=0.01)  # approach + climb
     edges = _edges()
     assert (first["node"], second["node"], "stairs_down") in edges
+    page = write_episode_site(tmp_path).read_text()
+    assert "stair move" in page and "stair moves: climbed" in page
 
 
 def test_vertical_move_candidates_lie_on_the_stairs(tmp_path):

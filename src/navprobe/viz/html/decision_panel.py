@@ -149,6 +149,18 @@ def _skills(step: dict[str, Any]) -> Html | None:
     return rows_table(("choice", "action", "planned from", "arguments"), rows)
 
 
+def _stair_move(step: dict[str, Any]) -> Html | None:
+    """A VerticalMove's climb: direction, base heights (m), actions and outcome."""
+    move = step.get("stair_move")
+    if not move:
+        return None
+    text = (f"{move.get('direction')}: base height {_compact(move.get('start_height'))} m → "
+            f"{_compact(move.get('end_height'))} m, {move.get('actions')} actions over "
+            f"{move.get('moves')} stair moves: {move.get('outcome')}; "
+            f"{step.get('stair_candidates', 0)} candidates on the stairs")  # fmt: skip
+    return el("div", el("h3", "stair move"), el("p", text))
+
+
 def _action(d: Decision) -> Html:
     action = d.action
     args = dict(action.get("arguments") or {})
@@ -193,7 +205,7 @@ def decision_panel(d: Decision, total: int, pics: EpisodePictures) -> Html:
                         for op in step.get("ekm_ops") or []]) if step.get("ekm_ops") else
               el("p", "none", class_="muted"),
               _working_memory(step),
-              el("h3", "skill"), _skills(step), _action(d),
+              el("h3", "skill"), _skills(step), _action(d), _stair_move(step),
               el("h3", "model calls"), model_calls(step.get("model_calls") or []),
               el("p", "seconds: ", ", ".join(f"{n} {v:.2f}" for n, v in times.items()),
                  f"; actions used so far {step.get('actions_used', '?')}", class_="muted small"),
