@@ -537,8 +537,11 @@ def test_policy_actions_follow_the_current_subgoal(views):
     stairs = TaskState.for_vln("Climb the stairs.", ["climb the stairs"], "n0")
     assert isinstance(_skill(w, "n0", stairs).action, GoToWaypoint)  # stairs not known yet
     w.graph.add_place(views, Pose((0.5, 0.0, 0.0), 0.0), [det("stairs", 3.0, -3.0)])
-    up = _skill(w, "n1", stairs, cands=[Candidate(1, (2.5, 0.0, -2.5), "skeleton", 3.6)]).action
+    cands = [Candidate(1, (2.5, 0.0, -2.5), "skeleton", 3.6)]
+    up = _skill(w, "n1", stairs, cands=cands, stairs_visible=True).action
     assert isinstance(up, VerticalMove) and up.direction == "up" and "landmark_1" in up.target
+    seen_before = _skill(w, "n1", stairs, cands=cands).action  # known, not in the views now
+    assert isinstance(seen_before, GoToWaypoint) and seen_before.direction == "towards stairs"
 
 
 def test_policy_stops_only_when_the_stop_step_is_last_and_confirmed(views):
