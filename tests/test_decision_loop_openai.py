@@ -245,10 +245,6 @@ def test_a_backtrack_switches_the_viewpoint_and_the_robot_moves_only_after(backt
     assert ground_distance(outcome["path"][-1][:3], here) > 0.3  # and then it moved
 
 
-@pytest.mark.xfail(strict=True, reason="agent/acting.py ground() gives the grounder the "
-                   "anchor's pose as 'Robot at' and GroundContext has no stored flag, so "
-                   "after a Backtrack the grounder is told it sees the current views from "
-                   "the anchor")  # fmt: skip
 def test_after_a_backtrack_the_grounder_is_told_the_views_are_stored(backtracked):
     server, steps, _ = backtracked
     first = next(t for t in server.of("skill_policy") if t.decision == 2)
@@ -259,6 +255,7 @@ def test_after_a_backtrack_the_grounder_is_told_the_views_are_stored(backtracked
     robot = re.search(r"^Robot at (.+)$", grounder.text, flags=re.M).group(1)
     assert not robot.startswith(n0)  # the robot is not at n0
     assert not any(c.startswith("current view") for c in _captions(grounder))
+    assert "the views are the stored views of n0" in robot
 
 
 # -- 4. "done" while subgoals are active ----------------------------------------------------

@@ -125,16 +125,17 @@ class Grounded:
 
 def ground(mem: EpisodeMemory, place: Place, action, candidates: list[Candidate],
            labelled, bev, reasoner: Reasoner, cfg: AgentConfig, step: StepRecord,
-           wm: WorkingMemory) -> Grounded:  # fmt: skip
-    """The candidate the grounder picks for `action`, or the feedback why none fits."""
+           wm: WorkingMemory, stored: bool = False) -> Grounded:  # fmt: skip
+    """The candidate the grounder picks for `action` among those sampled at `place` (a
+    stored place after a Backtrack switch: `stored`), or the feedback why none fits."""
     if not candidates:
         step.data.setdefault("grounding", []).append({"error": "no candidates"})
         return Grounded(None, "no reachable waypoint is visible from this place")
     labels = {c.label: c for c in candidates}
     failure = None
     for attempt in range(1, cfg.grounding_attempts + 1):
-        ctx = GroundContext(action, candidates, labelled, bev, mem.graph.nodes[place.node_id].pose,
-                            mem.graph, attempt, failure, wm)  # fmt: skip
+        ctx = GroundContext(action, candidates, labelled, bev, mem.occupancy.pose, mem.graph,
+                            attempt, failure, wm, place.node_id if stored else None)  # fmt: skip
 
         def check(reply: GrounderReply) -> str | None:
             return label_problem(reply, labels)

@@ -209,7 +209,8 @@ class Decision:
             return self._vertical(view, action)
         assert isinstance(action, GoToWaypoint)
         found = ground(self.mem, view, action, choice.candidates, choice.labelled, choice.bev,
-                       self.reasoner, self.cfg, self.step, self.wm)  # fmt: skip
+                       self.reasoner, self.cfg, self.step, self.wm,
+                       view is not self.place)  # fmt: skip
         if found.candidate is None:
             return found.feedback
         self._move(found.candidate)
@@ -225,7 +226,7 @@ class Decision:
                               action.direction)  # fmt: skip
         cands, labelled, bev = stair_candidates(self.mem, view, region, self.step)
         found = ground(self.mem, view, action, cands, labelled, bev, self.reasoner, self.cfg,
-                       self.step, self.wm)  # fmt: skip
+                       self.step, self.wm, view is not self.place)  # fmt: skip
         if found.candidate is None:
             return found.feedback
         start = self.mem.graph.nodes[self.place.node_id]
@@ -250,7 +251,7 @@ class Decision:
             return None
         cands, labelled, bev = stop_candidates(self.mem, view)
         found = ground(self.mem, view, action, cands, labelled, bev, self.reasoner, self.cfg,
-                       self.step, self.wm)  # fmt: skip
+                       self.step, self.wm, view is not self.place)  # fmt: skip
         if found.candidate is None:
             return found.feedback
         self._move(found.candidate)

@@ -154,7 +154,7 @@ class NavProbeAgent:
         if res.ok:
             r = res.reply
             mem.knowledge.seed_place(node, r.place, [r.front, r.left, r.back, r.right])
-        mem.knowledge.seed_landmarks(mem.graph, node)
+        mem.knowledge.seed_landmarks(mem.graph, node, self.cfg.index_geometry)
         step.data.update(node=node, pose={"position": pano.pose.position, "yaw": pano.pose.yaw},
                          floor=level, detections=[d.category for d in dets],
                          **_place_fields(mem.graph, node))  # fmt: skip

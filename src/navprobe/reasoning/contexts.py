@@ -132,7 +132,11 @@ class SkillContext:
 
 @dataclass
 class GroundContext:
-    """Grounding an action onto one labelled waypoint, or none."""
+    """Grounding an action onto one labelled waypoint, or none.
+
+    `pose` is the robot's real pose. `stored_at` names the planning viewpoint after a
+    Backtrack switch: the views are that place's stored panorama, where the robot is not.
+    """
 
     action: SkillAction
     candidates: list[Candidate]
@@ -143,3 +147,4 @@ class GroundContext:
     attempt: int
     previous_failure: str | None = None
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
+    stored_at: str | None = None

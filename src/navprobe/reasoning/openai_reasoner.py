@@ -140,12 +140,12 @@ class OpenAIReasoner:
             "action": ctx.action.model_dump_json(),
             "attempt": str(ctx.attempt),
             "previous_failure": ctx.previous_failure or "none",
-            "place": _where(ctx.pose),
+            "place": _where(ctx.pose) + _stored_note(ctx.stored_at),
             "candidates": "\n".join(_candidate(c) for c in ctx.candidates) or "none",
             "working_memory": ctx.working_memory.text(),
         }
         images = [
-            *_labelled_views(ctx.views, ctx.candidates),
+            *_labelled_views(ctx.views, ctx.candidates, ctx.stored_at),
             ("BEV map with labels", _legible(ctx.bev)),
         ]
         return self._ask("grounder", GrounderReply, fields, images, check)
@@ -191,13 +191,23 @@ def _views(node_id: str, views: Sequence[np.ndarray], prefix: str = "") -> Capti
     return [(f"{prefix}{node_id} {d}", v) for d, v in zip(DIRECTIONS, views, strict=True)]
 
 
-def _labelled_views(views: Sequence[np.ndarray], candidates: Sequence[Candidate]) -> Captioned:
-    """The current views, each captioned with the candidate labels drawn on it."""
+def _labelled_views(views: Sequence[np.ndarray], candidates: Sequence[Candidate],
+                    stored_at: str | None = None) -> Captioned:  # fmt: skip
+    """The views planned from (current, or `stored_at`'s stored ones), each captioned
+    with the candidate labels drawn on it."""
+    prefix = f"stored view {stored_at} " if stored_at else "current view "
     out = []
     for k, (direction, view) in enumerate(zip(DIRECTIONS, views, strict=True)):
         labels = ", ".join(str(c.label) for c in candidates if k in c.pixels) or "none"
-        out.append((f"current view {direction} (labels {labels})", view))
+        out.append((f"{prefix}{direction} (labels {labels})", view))
     return out
+
+
+def _stored_note(stored_at: str | None) -> str:
+    if stored_at is None:
+        return ""
+    return (f"; the views are the stored views of {stored_at}, switched to by Backtrack: "
+            f"the robot is not there; a chosen waypoint is reached from its pose")  # fmt: skip
 
 
 def _executive_images(ctx: ExecutiveContext) -> Captioned:
