@@ -2,7 +2,9 @@
 
 A dataset is named by a path (an R2R-CE, RxR-CE or HM3D ObjectNav episode file, or a
 folder holding exactly one) or by a built-in spec `builtin:<kind>[:<count>[:<seed>]]`
-(kind vln | objectnav, count default 100, seed default `navprobe.DEFAULT_SEED`).
+(kind vln | objectnav, count default 100, seed default `navprobe.DEFAULT_SEED`), or
+by `builtin:scenario:<name>`: a purpose-written episode of `navprobe.sim.scenarios`
+(a scenario name, or the group vln | objectnav).
 Episode lists are JSON arrays of `{"id": ..., "scene_id": ...}`, the format of the
 published 100-episode subsets: `id` an int or a string, `scene_id` a scene path or a scene name.
 """
@@ -35,6 +37,7 @@ from navprobe.episodes.formats import (
 BUILTIN = "builtin"
 BUILTIN_COUNT, BUILTIN_SEED = 100, DEFAULT_SEED
 BUILTIN_FORMAT = "builtin:<kind>[:<count>[:<seed>]]"
+SCENARIO_PREFIX = BUILTIN + ":scenario:"
 STRATA = ("scene", "language", "none")
 LIST_FORMAT = 'a JSON array of {"id", "scene_id"} objects'
 _ROLE = re.compile(r"_(" + "|".join(RXR_ROLES) + r")$")
@@ -77,12 +80,26 @@ def open_dataset(
 
 
 def _builtin(spec: str) -> Dataset:
+    if spec.startswith(SCENARIO_PREFIX):
+        return _scenarios(spec)
     kind, count, seed = parse_builtin(spec)
     from navprobe.sim.episodes import iter_episodes
 
     episodes = tuple(iter_episodes(kind, count, seed))
     source = f"{BUILTIN}:{kind}:{count}:{seed}"
     return Dataset(spec, f"{BUILTIN}-{kind}", kind, episodes, source)
+
+
+def _scenarios(spec: str) -> Dataset:
+    from navprobe.sim.scenarios import GROUPS, SCENARIOS, scenario_set
+
+    name = spec[len(SCENARIO_PREFIX) :]
+    if name not in SCENARIOS and name not in GROUPS:
+        known = ", ".join([*SCENARIOS, *GROUPS])
+        raise DatasetError(f"{spec!r}: unknown scenario {name!r} (expected one of {known})")
+    episodes = scenario_set(name)
+    kind = episodes[0].kind
+    return Dataset(spec, f"{BUILTIN}-{kind}", kind, episodes, spec)
 
 
 def parse_builtin(spec: str) -> tuple[str, int, int]:
