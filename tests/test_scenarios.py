@@ -247,3 +247,28 @@ def test_the_scripted_agent_plays_each_scenario_to_the_end(name, ablation, tmp_p
     metrics, steps = _play(name, ablation, tmp_path, max_decisions=40)
     assert metrics["ended_by"] in ("stop", "decision budget", "action budget"), metrics
     assert steps[-1]["action"]["type"] == "STOP" or metrics["ended_by"] != "stop"
+
+
+def test_sim_scenarios_writes_them_in_the_official_formats(tmp_path):
+    import subprocess
+    import sys
+
+    from navprobe.episodes import load_episodes
+
+    res = subprocess.run(
+        [sys.executable, "-m", "navprobe.cli.main", "sim", "scenarios", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    vln = load_episodes(tmp_path / "vln" / "scenarios" / "scenarios.json.gz")
+    objectnav = load_episodes(tmp_path / "objectnav" / "scenarios" / "scenarios.json.gz")
+    assert [e.info["scenario"] for e in vln] == list(S.GROUPS["vln"])
+    for k, e in enumerate(vln):
+        want = S.scenario(e.info["scenario"])
+        assert e.episode_id == str(k) and e.instruction == want.instruction
+        assert np.allclose(e.gt_locations, want.gt_locations, atol=1e-4)
+        assert np.allclose(e.start_position, want.start_position, atol=1e-4)
+    (seen,) = objectnav
+    want = S.scenario("seen_early")
+    assert seen.object_category == want.object_category and seen.episode_id == "seen_early"
+    assert [g.object_id for g in seen.object_goals] == [g.object_id for g in want.object_goals]

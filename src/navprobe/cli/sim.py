@@ -55,6 +55,41 @@ def episodes(
 
 
 @app.command()
+def scenarios(
+    out: Path = typer.Option(..., help="dataset folder: OUT/vln/SPLIT and OUT/objectnav/SPLIT"),
+    split: str = typer.Option("scenarios", help="split name used in the file names"),
+    force: bool = outputs.FORCE,
+) -> None:
+    """Write the purpose-written scenario episodes (sim/scenarios.py) as episode files.
+
+    VLN ids are numbers (the R2R format's), in the order of the scenarios; the
+    scenario's name stays in each episode's info; also `builtin:scenario:<name>`.
+    """
+    if not split or not all(c.isalnum() or c in "-_" for c in split):
+        raise fail(f"--split must be a name of letters, digits, - and _, got {split!r}")
+    import dataclasses
+    from contextlib import ExitStack
+
+    from navprobe.episodes import write_objectnav_dataset, write_vln_dataset
+    from navprobe.sim.scenarios import scenario_set
+
+    with user_errors(), ExitStack() as stack:
+        paths = []
+        for kind, write in (("vln", write_vln_dataset), ("objectnav", write_objectnav_dataset)):
+            stack.enter_context(outputs.claimed(out / kind / split, outputs.EPISODES, force))
+            eps = list(scenario_set(kind))
+            if kind == "vln":
+                eps = [dataclasses.replace(e, episode_id=str(k), trajectory_id=k)
+                       for k, e in enumerate(eps)]  # fmt: skip
+            for e in eps:
+                console.print(f"{kind} #{e.episode_id} {e.info['scenario']}: "
+                              f"{escape(e.task_goal())}")  # fmt: skip
+            paths += write(eps, out / kind, split)
+    for p in paths:
+        console.print(f"wrote {p}")
+
+
+@app.command()
 def render(
     seed: int = typer.Option(DEFAULT_SEED, help="house seed"),
     out: Path = typer.Option(..., help="output folder"),
