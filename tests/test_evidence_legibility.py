@@ -54,11 +54,11 @@ def _sent(batch) -> list[np.ndarray]:
     views = [np.zeros((180, 320, 3), np.uint8)] * 4  # the current views, sent after it
     ctx = SimpleNamespace(
         evidence=batch,
-        preloaded_images=[],
+        preload=None,
         node_id="n0",
         views=views,
         approach_frames=[],
-        workspace=SimpleNamespace(inspected=False),
+        inspected_bev=None,
     )
     pictures = [image for _, image in _executive_images(ctx)][: len(batch.images)]
     (message,) = encode_messages([Message.user("evidence", *pictures)], max_size=MAX_IMAGE_SIZE)

@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 
 from fake_openai_server import FakeOpenAIServer, reply
+from navprobe.agent.executive import place_marks, place_views
+from navprobe.agent.state import Place
 from navprobe.core.camera import CameraConfig
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import Detection, View
@@ -100,6 +102,11 @@ class Scene:
     def visited(self) -> dict[str, tuple[float, float, float]]:
         return {ref: n.pose.position for ref, n in self.graph.nodes.items()}
 
+    def current(self, visited=None):
+        """The twin of the current views (detections with refs, marked places)."""
+        return place_views(self.graph, Place(self.node, list(self.views), self.detections),
+                           visited)  # fmt: skip
+
 
 @pytest.fixture(scope="module")
 def scene() -> Scene:
@@ -150,6 +157,7 @@ def executive_ctx(scene: Scene, **changes) -> ExecutiveContext:
         task_state=TaskState.for_vln(INSTRUCTION, CLAUSES, "n0"), index=scene.index,
         index_text=scene.index.text(), graph=scene.graph, knowledge=scene.knowledge,
         occupancy=scene.occupancy, workspace=Workspace(), evidence=None, can_retrieve=True,
+        current=scene.current(),
     )  # fmt: skip
     return replace(ctx, **changes)
 
@@ -308,8 +316,9 @@ def test_executive_reads_task_state_and_index_with_the_current_views(server, rea
 def test_evidence_is_attached_once_then_only_the_inspected_bev(server, reasoner, scene):
     workspace = Workspace()
     batch = probed(scene, workspace, ("n0", "rgb"), ("e0", "trajectory"))
-    bev = workspace.bev_image(scene.graph, scene.occupancy)
-    ctx = executive_ctx(scene, round=1, workspace=workspace, evidence=batch)
+    bev, drawn = workspace.bev(scene.graph, scene.occupancy)
+    ctx = executive_ctx(scene, round=1, workspace=workspace, evidence=batch, inspected_bev=bev,
+                        inspected=drawn)  # fmt: skip
     conclusion = {"answer": "the desk is in n0's left view", "supporting_refs": ["n0"],
                   "unknown": ""}  # fmt: skip
     server.script(reply({**QUIET, "conclusion": conclusion}), reply(QUIET))
@@ -336,7 +345,7 @@ def test_full_graph_preloads_every_field_and_no_task_state_keeps_nothing(server,
     preloaded = [im.image for im in full.images]
     ctx = executive_ctx(
         scene, task_state=None, index_text=full.text,
-        preloaded_images=preloaded, can_retrieve=False,
+        preloaded_images=preloaded, can_retrieve=False, preload=full,
     )  # fmt: skip
     server.script(reply(QUIET))
     assert reasoner.executive(ctx, check=lambda _r: None).ok
@@ -356,7 +365,8 @@ def test_skill_policy_sees_labelled_views_bev_and_the_executive_output(server, r
         goal=INSTRUCTION, kind="vln", decision=1, node_id=scene.node, pose=scene.pose,
         floor=0, task_state=state, assessment="Leave the bedroom.", conclusions=[conclusion],
         views=views, bev=bev, candidates=scene.candidates, detections=scene.detections,
-        graph=scene.graph, occupancy=scene.occupancy,
+        graph=scene.graph, occupancy=scene.occupancy, current=scene.current(scene.visited()),
+        places=place_marks(scene.graph),
     )  # fmt: skip
     server.script(reply({"action": GO}))
     result = reasoner.skill_policy(ctx, check=lambda _r: None)

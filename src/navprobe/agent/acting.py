@@ -11,16 +11,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
 from navprobe.agent.config import AgentConfig
+from navprobe.agent.executive import place_marks, place_views
 from navprobe.agent.stairs import StairMove, StairRegion, climb, merged
 from navprobe.agent.state import EpisodeMemory, Place, StepRecord
 from navprobe.agent.trace import pose_row
 from navprobe.envs.base import Environment
 from navprobe.mapping.fss import Candidate, sample_candidates, sample_stop_candidates
-from navprobe.mapping.overlays import draw_bev, draw_views
+from navprobe.mapping.overlays import BevTwin, draw_bev_twin, draw_views
 from navprobe.memory.ekm import apply_operations, ekm_context
 from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.working_memory import WorkingMemory
@@ -31,14 +33,27 @@ from navprobe.reasoning.roles import Backtrack, EkmReply, GrounderReply, SkillRe
 STAIR_MARGIN_M = 0.3  # a VerticalMove candidate this close to the stair region is on it
 
 
-def consolidate(mem: EpisodeMemory, node_id: str, reasoner: Reasoner, step: StepRecord) -> None:
-    """EKM once per decision with retrieval: knowledge ops on the retrieved refs."""
+class Bev(NamedTuple):
+    """A drawn BEV and the twin of what it draws."""
+
+    image: np.ndarray
+    twin: BevTwin
+
+
+def consolidate(mem: EpisodeMemory, node_id: str, reasoner: Reasoner, step: StepRecord,
+                records: Sequence = ()) -> None:  # fmt: skip
+    """EKM once per decision with retrieval: knowledge ops on the retrieved refs;
+    `records` are the records the decision retrieved (shown to the EKM in its text)."""
     ws = mem.last_workspace
     if ws is None or not ws.rounds:
         return
     retrieved = list(ws.inspected)
-    ctx = EkmContext(node_id, ekm_context(ws, mem.knowledge), retrieved, ws, mem.knowledge,
-                     mem.graph)  # fmt: skip
+    text = ekm_context(ws, mem.knowledge)
+    records = tuple(dict.fromkeys(records))
+    if records:
+        text += "\nretrieved records:\n" + "\n".join(r.text() for r in records)
+    known = {ref: mem.knowledge.items(ref) for ref in retrieved}
+    ctx = EkmContext(node_id, text, retrieved, ws, mem.knowledge, mem.graph, records, known)
 
     def check(reply: EkmReply) -> str | None:
         trial = mem.knowledge.copy()
@@ -58,7 +73,7 @@ class SkillChoice:
     reply: SkillReply | None
     candidates: list[Candidate]
     labelled: list[np.ndarray]
-    bev: np.ndarray
+    bev: Bev
     error: str | None = None
 
 
@@ -81,7 +96,10 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
         boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
     labelled = draw_views(place.views, cands, visited, boxes)
     lms = [(lm_id, lm.position) for lm_id, lm in mem.graph.landmarks.items()]
-    bev = draw_bev(mem.occupancy, cands, {**visited, place.node_id: node.pose.position}, lms)
+    cats = {lm_id: lm.category for lm_id, lm in mem.graph.landmarks.items()}
+    bev = Bev(*draw_bev_twin(mem.occupancy, cands, {**visited, place.node_id: node.pose.position},
+                             lms, cats))  # fmt: skip
+    places = place_marks(mem.graph)
     step.data["candidates"] = [{"label": c.label, "source": c.source,
                                 "position": c.position} for c in cands]  # fmt: skip
     stairs = any(d.category == "stairs" for d in place.detections)  # in the current views
@@ -89,9 +107,10 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
         goal=mem.goal, kind=mem.kind, decision=decision, node_id=place.node_id, pose=node.pose,
         floor=node.floor, task_state=mem.task_state, assessment=assessment,
         conclusions=list(conclusions), views=draw_views(place.views, [], visited, boxes),
-        bev=bev, candidates=cands, detections=place.detections, graph=mem.graph,
+        bev=bev.image, candidates=cands, detections=place.detections, graph=mem.graph,
         occupancy=mem.occupancy, stairs_visible=stairs, working_memory=wm, stored=stored,
-        anchors=list(anchors),
+        anchors=list(anchors), current=place_views(mem.graph, place, visited), bev_twin=bev.twin,
+        places=places,
     )  # fmt: skip
     result = step.calls(reasoner.skill_policy(ctx, _skill_check(mem, anchors)))
     return SkillChoice(result.reply, cands, labelled, bev, result.error)
@@ -134,8 +153,9 @@ def ground(mem: EpisodeMemory, place: Place, action, candidates: list[Candidate]
     labels = {c.label: c for c in candidates}
     failure = None
     for attempt in range(1, cfg.grounding_attempts + 1):
-        ctx = GroundContext(action, candidates, labelled, bev, mem.occupancy.pose, mem.graph,
-                            attempt, failure, wm, place.node_id if stored else None)  # fmt: skip
+        ctx = GroundContext(action, candidates, labelled, bev.image, mem.occupancy.pose,
+                            mem.graph, attempt, failure, wm, place.node_id if stored else None,
+                            bev.twin)  # fmt: skip
 
         def check(reply: GrounderReply) -> str | None:
             return label_problem(reply, labels)
@@ -172,14 +192,14 @@ def label_problem(reply: GrounderReply, labels: dict[int, Candidate]) -> str | N
     return None
 
 
-def stop_candidates(mem: EpisodeMemory, place: Place) -> tuple[list[Candidate], list, np.ndarray]:
+def stop_candidates(mem: EpisodeMemory, place: Place) -> tuple[list[Candidate], list, Bev]:
     node = mem.graph.nodes[place.node_id]
     cands = sample_stop_candidates(mem.occupancy, place.views, node.pose)
-    return cands, draw_views(place.views, cands), draw_bev(mem.occupancy, cands)
+    return cands, draw_views(place.views, cands), Bev(*draw_bev_twin(mem.occupancy, cands))
 
 
 def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | None,
-                     step: StepRecord) -> tuple[list[Candidate], list, np.ndarray]:  # fmt: skip
+                     step: StepRecord) -> tuple[list[Candidate], list, Bev]:  # fmt: skip
     """Candidates for a VerticalMove: sampled with the stair region traversable, and only
     those on it (within `STAIR_MARGIN_M`) when there are any; else the ordinary ones
     (the trace's `stair_candidates` says which). Relabelled 1..N."""
@@ -199,7 +219,8 @@ def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | Non
         boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
     step.data["candidates_vertical"] = [{"label": c.label, "source": c.source,
                                          "position": c.position} for c in cands]  # fmt: skip
-    return cands, draw_views(place.views, cands, None, boxes), draw_bev(mem.occupancy, cands)
+    bev = Bev(*draw_bev_twin(mem.occupancy, cands))
+    return cands, draw_views(place.views, cands, None, boxes), bev
 
 
 def climb_stairs(env: Environment, mem: EpisodeMemory, move: StairMove,

@@ -79,7 +79,8 @@ class Decision:
             ex = self._executive()
             if ex is not None:
                 if self.cfg.ekm:
-                    consolidate(self.mem, self.place.node_id, self.reasoner, self.step)
+                    consolidate(self.mem, self.place.node_id, self.reasoner, self.step,
+                                ex.records)  # fmt: skip
                 self._act(ex.assessment, list(ex.conclusions))
         finally:
             self.step.data["working_memory"] = self.wm.to_list()

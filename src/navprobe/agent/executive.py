@@ -12,15 +12,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.state import EpisodeMemory, PendingStop, Place, StepRecord
-from navprobe.mapping.overlays import draw_path, draw_views
-from navprobe.memory.evidence import path_points
+from navprobe.mapping.overlays import draw_path, draw_views, marked_nodes
+from navprobe.memory.evidence import camera_pose, path_points
+from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex, build_index
 from navprobe.memory.retrieval import Retriever, Workspace
 from navprobe.memory.task_state import TaskState
 from navprobe.memory.working_memory import WorkingMemory
-from navprobe.reasoning.contexts import ExecutiveContext
+from navprobe.reasoning.contexts import ExecutiveContext, PlaceMark, PlaceViews, SeenObject
 from navprobe.reasoning.reasoner import Reasoner
 from navprobe.reasoning.roles import Conclusion, ExecutiveReply
 
@@ -32,6 +35,7 @@ class ExecutiveOutcome:
     terminal: str | None = None
     missing: list[str] = field(default_factory=list)
     error: str | None = None
+    records: list = field(default_factory=list)  # every record retrieved (for the EKM)
 
 
 def make_check(ctx: ExecutiveContext, retriever: Retriever):
@@ -81,9 +85,9 @@ def run_executive(
     index = build_index(mem.graph, mem.knowledge, place.node_id, geometry=cfg.index_geometry)
     retriever = Retriever(mem.graph, index, mem.occupancy, max_images=cfg.max_evidence_images)
     workspace, out, evidence = Workspace(max_rounds=cfg.r_max), ExecutiveOutcome(), None
-    preload, views = _preloaded(cfg, retriever), executive_views(mem, place)
+    preload, (views, twin) = _preloaded(cfg, retriever), executive_views_twin(mem, place)
     for rnd in range(cfg.r_max + 1):
-        ctx = _context(mem, place, views, decision, rnd, index, workspace, evidence, cfg,
+        ctx = _context(mem, place, views, twin, decision, rnd, index, workspace, evidence, cfg,
                        preload, terminal, wm)  # fmt: skip
         step.data.setdefault("executive_context", []).append(context_size(ctx))
         result = step.calls(reasoner.executive(ctx, make_check(ctx, retriever)))
@@ -95,6 +99,7 @@ def run_executive(
         if reply.retrieval is None or not ctx.can_retrieve:
             break
         evidence = workspace.probe(retriever, reply.retrieval)
+        out.records += evidence.facts
         refs = ", ".join(f"{ref}.{'/'.join(fields)}" for ref, fields in evidence.items)
         wm.add("retrieval", f"asked: {evidence.query} ({refs or 'nothing rendered'})")
         step.retrieval_rounds.append({
@@ -111,7 +116,7 @@ def context_size(ctx: ExecutiveContext) -> dict[str, int]:
     workspace, task state) and images (views, evidence, cumulative BEV, preloads)."""
     state = ctx.task_state.render() if ctx.task_state is not None else ""
     evidence = ctx.evidence.images if ctx.evidence is not None else ()
-    bev = 1 if ctx.workspace.inspected else 0
+    bev = 1 if ctx.inspected_bev is not None else 0
     return {
         "chars": len(ctx.index_text) + len(ctx.workspace.text()) + len(state),
         "images": len(ctx.views) + len(evidence) + bev + len(ctx.preloaded_images),
@@ -124,13 +129,14 @@ def _preloaded(cfg: AgentConfig, retriever: Retriever):
     return retriever.full_graph()
 
 
-def _context(mem, place, views, decision, rnd, index: MemoryIndex, workspace, evidence, cfg,
-             preload, terminal: PendingStop | None,
+def _context(mem, place, views, twin: PlaceViews, decision, rnd, index: MemoryIndex, workspace,
+             evidence, cfg, preload, terminal: PendingStop | None,
              wm: WorkingMemory) -> ExecutiveContext:  # fmt: skip
     can = cfg.retrieval and decision > 0 and workspace.rounds_left > 0 and index.retrievable()
     text = preload.text if preload is not None else index.text()
     pose = mem.graph.nodes[place.node_id].pose
     frames = [mem.store.rgb(f) for f in terminal.frame_ids] if terminal else []
+    bev, drawn = workspace.bev(mem.graph, mem.occupancy) if workspace.inspected else (None, None)
     return ExecutiveContext(
         goal=mem.goal, kind=mem.kind, decision=decision, round=rnd, node_id=place.node_id,
         pose=pose, floor=mem.graph.nodes[place.node_id].floor,
@@ -140,7 +146,8 @@ def _context(mem, place, views, decision, rnd, index: MemoryIndex, workspace, ev
         evidence=evidence, can_retrieve=can, terminal_check=terminal is not None,
         preloaded_images=[im.image for im in preload.images] if preload is not None else [],
         working_memory=wm, stop_objective=terminal.objective if terminal else None,
-        approach_frames=frames,
+        approach_frames=frames, current=twin, inspected_bev=bev, inspected=drawn,
+        preload=preload,
     )  # fmt: skip
 
 
@@ -148,6 +155,11 @@ def executive_views(mem: EpisodeMemory, place: Place) -> list:
     """The place's views as the executive sees them: landmark boxes labelled with their
     refs, markers of the other visited places, and the path of the move that arrived
     here."""
+    return executive_views_twin(mem, place)[0]
+
+
+def executive_views_twin(mem: EpisodeMemory, place: Place) -> tuple[list, PlaceViews]:
+    """`executive_views` and their structured twin."""
     node = mem.graph.nodes[place.node_id]
     boxes: dict[int, list] = {}
     for det in node.detections:
@@ -155,7 +167,32 @@ def executive_views(mem: EpisodeMemory, place: Place) -> list:
     visited = {n: p.pose.position for n, p in mem.graph.nodes.items() if n != place.node_id}
     images = draw_views(place.views, [], visited, boxes)
     arrived = [e for e in mem.graph.edges.values() if e.target == place.node_id]
-    return draw_path(images, place.views, path_points(arrived[-1])) if arrived else images
+    path = path_points(arrived[-1]) if arrived else np.zeros((0, 3))
+    twin = place_views(mem.graph, place, visited, path)
+    return (draw_path(images, place.views, path) if arrived else images), twin
+
+
+def place_views(graph: EpisodicGraph, place: Place, visited: dict | None = None,
+                arrived: np.ndarray | None = None) -> PlaceViews:  # fmt: skip
+    """The twin of a place's views as drawn: detections with their refs (the boxes), the
+    visited places marked (`visited`: id -> position) and the arriving path drawn."""
+    node = graph.nodes[place.node_id]
+    lms = graph.landmarks
+    objects = []
+    for k, nd in enumerate(node.detections):
+        det = place.detections[k] if k < len(place.detections) else None
+        point = det.position if det is not None else lms[nd.landmark_id].position
+        where = tuple(float(v) for v in point)
+        category = lms[nd.landmark_id].category
+        objects.append(SeenObject(nd.landmark_id, category, nd.score, tuple(nd.box), nd.view,
+                                  where))  # fmt: skip
+    shown = arrived if arrived is not None and len(arrived) >= 2 else ()
+    return PlaceViews(
+        node_id=node.node_id, floor=node.floor, pose=node.pose,
+        cameras=tuple(camera_pose(node, k) for k in range(len(node.obs_ids))),
+        objects=tuple(objects), marks=marked_nodes(place.views, visited),
+        arrived=tuple(tuple(float(v) for v in p) for p in shown),
+    )  # fmt: skip
 
 
 def _absorb(mem: EpisodeMemory, place: Place, reply: ExecutiveReply, workspace: Workspace,
@@ -178,3 +215,9 @@ def _absorb(mem: EpisodeMemory, place: Place, reply: ExecutiveReply, workspace: 
     out.assessment = reply.assessment
     wm.add("assessment", reply.assessment)
     out.terminal, out.missing = reply.terminal, list(reply.missing_constraints)
+
+
+def place_marks(graph: EpisodicGraph) -> tuple[PlaceMark, ...]:
+    """Every visited place as the visited-places list shows it."""
+    return tuple(PlaceMark(n.node_id, n.floor, tuple(float(v) for v in n.pose.position))
+                 for n in graph.nodes.values())  # fmt: skip

@@ -16,10 +16,12 @@ camera views' size).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from navprobe.core.geometry import Pose
 from navprobe.core.observation import View
 from navprobe.drawing.marks import labelled_box, labelled_square, numbered_circle, polyline
 from navprobe.mapping.config import FssConfig
@@ -36,6 +38,41 @@ BEV_SHORT_SIDE_PX, BEV_LONG_SIDE_MAX_PX, BEV_MARGIN_M = 520, 1024, 1.5
 NODE_FILL, LANDMARK_FILL, TRAIL = (40, 90, 230), (230, 120, 20), (120, 160, 255)
 
 Box = tuple[int, int, int, int]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class BevEdge:
+    """A path drawn on a BEV: the edge ref, its end places and its world points."""
+
+    ref: str
+    source: str
+    target: str
+    path: tuple[Vec3, ...]
+
+
+@dataclass(frozen=True)
+class BevTwin:
+    """What a BEV image draws, as data (the structured twin of the image): nodes (ref,
+    world x, y, z), edges with their paths, landmarks (ref, category, position; the
+    label drawn is `label`), candidates (label, position), the agent's pose and its
+    trail of poses. Nothing here is not drawn on the image."""
+
+    nodes: tuple[tuple[str, Vec3], ...] = ()
+    edges: tuple[BevEdge, ...] = ()
+    landmarks: tuple[tuple[str, str, Vec3], ...] = ()
+    candidates: tuple[tuple[int, Vec3], ...] = ()
+    agent: Pose | None = None
+    trail: tuple[Vec3, ...] = ()
+
+    def refs(self) -> list[str]:
+        """Every entity ref drawn: nodes, edges, landmarks."""
+        return [*(n for n, _ in self.nodes), *(e.ref for e in self.edges),
+                *(r for r, _, _ in self.landmarks)]  # fmt: skip
+
+
+def _vec(p: Sequence[float]) -> Vec3:
+    return (float(p[0]), float(p[1]), float(p[2]))
 
 
 def circle_radius(width: int) -> int:
@@ -69,6 +106,21 @@ def draw_views(
     return images
 
 
+def marked_nodes(
+    views: Sequence[View], visited_nodes: Mapping[str, Sequence[float]] | None,
+    depth_tolerance_m: float = FssConfig.depth_tolerance_m,
+) -> tuple[tuple[str, int, Vec3], ...]:  # fmt: skip
+    """The visited nodes `draw_views` marks: (id, view index, world point) for each view
+    where the node's ground point passes the visibility test (the twin of the marks)."""
+    nodes = visited_nodes or {}
+    if not nodes:
+        return ()
+    seen, _ = visible_pixels(np.array(list(nodes.values())), views, depth_tolerance_m)
+    ids = list(nodes)
+    return tuple((str(ids[n]), k, _vec(nodes[ids[n]])) for k in range(len(views))
+                 for n in np.flatnonzero(seen[k]))  # fmt: skip
+
+
 PATH_COLOR = (255, 60, 200)
 
 
@@ -98,6 +150,17 @@ def draw_bev(
     poses and visited nodes (id -> world x, y, z of their base), the landmarks ((label,
     world x, y, z), all drawn: the caller picks those of the level) and the candidate
     labels."""
+    return draw_bev_twin(occupancy, candidates, visited_nodes, landmarks)[0]
+
+
+def draw_bev_twin(
+    occupancy: OccupancyMap, candidates: Sequence[Candidate],
+    visited_nodes: Mapping[str, Sequence[float]] | None = None,
+    landmarks: Sequence[tuple[str, Sequence[float]]] = (),
+    categories: Mapping[str, str] | None = None,
+) -> tuple[np.ndarray, BevTwin]:  # fmt: skip
+    """`draw_bev` and the twin of what it draws; `categories` names each landmark
+    label's category (default: unknown, '')."""
     here = occupancy.level
     nodes = {n: p for n, p in (visited_nodes or {}).items() if occupancy.find_level(p[1]) == here}
     keep = [c.position for c in candidates] + list(nodes.values()) + [p for _, p in landmarks]
@@ -113,7 +176,14 @@ def draw_bev(
                         scale=BEV_LABEL_SCALE)  # fmt: skip
     for c in candidates:
         numbered_circle(img, to_px(c.position)[0], c.label, radius=BEV_CIRCLE_PX)
-    return img
+    cats = categories or {}
+    twin = BevTwin(
+        nodes=tuple((str(n), _vec(p)) for n, p in nodes.items()),
+        landmarks=tuple((label, cats.get(label, ""), _vec(p)) for label, p in landmarks),
+        candidates=tuple((c.label, _vec(c.position)) for c in candidates),
+        agent=occupancy.pose, trail=tuple(_vec(p) for p in trail),
+    )  # fmt: skip
+    return img, twin
 
 
 def legible_bev(

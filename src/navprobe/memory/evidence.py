@@ -32,6 +32,7 @@ from navprobe.drawing.marks import (
     numbered_circle,
     polyline,
 )
+from navprobe.mapping.overlays import BevEdge, BevTwin
 from navprobe.memory.graph import DIRECTIONS, EpisodicGraph, Landmark, PlaceNode, TransitionEdge
 from navprobe.memory.records import RecordStore
 
@@ -63,16 +64,40 @@ class BevCanvas(Protocol):
         ...
 
 
+@dataclass(frozen=True)
+class BoxShown:
+    """A landmark box drawn on a view: ref, category, score and the box in the stored
+    camera's pixels (x0, y0, x1, y1)."""
+
+    ref: str
+    category: str
+    score: float
+    box: tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class Shown:
+    """What one retrieved image shows, as data (its structured twin): the camera pose of
+    a view (the agent's pose turned to the view's heading), the boxes drawn on it, a
+    drawn path (world points) and, for a map, the twin of the BEV."""
+
+    camera: Pose | None = None
+    boxes: tuple[BoxShown, ...] = ()
+    path: tuple[tuple[float, float, float], ...] = ()
+    bev: BevTwin | None = None
+
+
 @dataclass(frozen=True, eq=False)
 class EvidenceImage:
-    """One retrieved image: the entity ref and field it answers, its caption and the
-    record ids it was drawn from (none for a map)."""
+    """One retrieved image: the entity ref and field it answers, its caption, the
+    record ids it was drawn from (none for a map) and what it shows (`shows`)."""
 
     ref: str
     field: str
     label: str
     image: np.ndarray
     records: tuple[str, ...] = ()
+    shows: Shown = Shown()
 
 
 # -- geometry ------------------------------------------------------------------------------
@@ -161,14 +186,19 @@ def best_path_view(graph: EpisodicGraph, edge: TransitionEdge) -> tuple[int, int
 
 
 # -- images --------------------------------------------------------------------------------
+def camera_pose(node: PlaceNode, view: int) -> Pose:
+    """The pose a node's view `view` (0-3) was taken from: the node's base turned by the
+    view's heading (front, left, back, right: 0, 90, 180, 270 deg)."""
+    return Pose(node.pose.position, float(wrap_angle(node.pose.yaw + view * math.pi / 2)))
+
+
 def node_views(graph: EpisodicGraph, node: PlaceNode) -> list[EvidenceImage]:
     """The node's 4 views, captioned with node id and direction."""
-    return [
-        _evidence(
-            node.node_id, "rgb", f"{node.node_id} {DIRECTIONS[k]}", _view(graph, node, k), (obs,)
-        )
-        for k, obs in enumerate(node.obs_ids)
-    ]
+    out = []
+    for k, obs in enumerate(node.obs_ids):
+        label, shows = f"{node.node_id} {DIRECTIONS[k]}", Shown(camera=camera_pose(node, k))
+        out.append(_evidence(node.node_id, "rgb", label, _view(graph, node, k), (obs,), shows))
+    return out
 
 
 def node_landmarks(graph: EpisodicGraph, node: PlaceNode) -> list[EvidenceImage]:
@@ -176,10 +206,14 @@ def node_landmarks(graph: EpisodicGraph, node: PlaceNode) -> list[EvidenceImage]
     out = []
     for k in sorted({d.view for d in node.detections}):
         img, s = _scaled_view(graph, node, k)
+        boxes = []
         for det in (d for d in node.detections if d.view == k):
-            _box(img, graph.landmarks[det.landmark_id], det.box, s)
+            lm = graph.landmarks[det.landmark_id]
+            _box(img, lm, det.box, s)
+            boxes.append(BoxShown(lm.landmark_id, lm.category, det.score, tuple(det.box)))
         label = f"{node.node_id} {DIRECTIONS[k]} landmarks"
-        out.append(_evidence(node.node_id, "landmarks", label, img, (node.obs_ids[k],)))
+        shows = Shown(camera=camera_pose(node, k), boxes=tuple(boxes))
+        out.append(_evidence(node.node_id, "landmarks", label, img, (node.obs_ids[k],), shows))
     return out
 
 
@@ -196,13 +230,16 @@ def edge_view(graph: EpisodicGraph, edge: TransitionEdge, view: int) -> Evidence
     label = (
         f"{edge.edge_id} {edge.source}->{edge.target} seen from {edge.source} {DIRECTIONS[view]}"
     )
-    return _evidence(edge.edge_id, "rgb", label, img, (node.obs_ids[view],))
+    shows = Shown(camera=camera_pose(node, view), path=_points(path_points(edge)))
+    return _evidence(edge.edge_id, "rgb", label, img, (node.obs_ids[view],), shows)
 
 
 def edge_trajectory(graph: EpisodicGraph, edge: TransitionEdge, bev: BevCanvas) -> EvidenceImage:
     """The BEV with the edge's path highlighted between its two nodes."""
     label = f"{edge.edge_id} {edge.source}->{edge.target} trajectory"
-    return _evidence(edge.edge_id, "trajectory", label, bev_overview(graph, bev, [edge.edge_id]))
+    img, twin = bev_overview_twin(graph, bev, [edge.edge_id])
+    shows = Shown(path=_points(path_points(edge)), bev=twin)
+    return _evidence(edge.edge_id, "trajectory", label, img, (), shows)
 
 
 def movement_sheet(
@@ -220,7 +257,9 @@ def movement_sheet(
         thumbs.append(caption(img, text, scale=LABEL_SCALE))
     sheet = tile(thumbs, cols=min(len(thumbs), SHEET_COLUMNS))
     label = f"{edge.edge_id} movement ({len(frame_ids)} key frames)"
-    return EvidenceImage(edge.edge_id, "movement_rgb", label, sheet, tuple(frame_ids))
+    path = tuple(tuple(graph.store.frame_pose(f).position) for f in frame_ids)
+    return EvidenceImage(edge.edge_id, "movement_rgb", label, sheet, tuple(frame_ids),
+                         Shown(path=path))  # fmt: skip
 
 
 def landmark_frames(graph: EpisodicGraph, lm: Landmark) -> list[EvidenceImage]:
@@ -230,13 +269,23 @@ def landmark_frames(graph: EpisodicGraph, lm: Landmark) -> list[EvidenceImage]:
         img, k = _scaled_view(graph, graph.nodes[s.node_id], s.view)
         _box(img, lm, s.box, k, f" {s.score:.2f}")
         label = f"{lm.landmark_id} from {s.node_id} {DIRECTIONS[s.view]}"
-        out.append(_evidence(lm.landmark_id, "rgb", label, img, (s.obs_id,)))
+        box = BoxShown(lm.landmark_id, lm.category, s.score, tuple(s.box))
+        shows = Shown(camera=camera_pose(graph.nodes[s.node_id], s.view), boxes=(box,))
+        out.append(_evidence(lm.landmark_id, "rgb", label, img, (s.obs_id,), shows))
     return out
 
 
 def bev_overview(graph: EpisodicGraph, bev: BevCanvas, refs: Iterable[str]) -> np.ndarray:
     """The BEV with the given entities: edges as highlighted paths (with their end nodes),
     landmarks as squares `L<i>`, nodes as numbered circles."""
+    return bev_overview_twin(graph, bev, refs)[0]
+
+
+def bev_overview_twin(
+    graph: EpisodicGraph, bev: BevCanvas, refs: Iterable[str]
+) -> tuple[np.ndarray, BevTwin]:
+    """`bev_overview` and the twin of what it draws (the agent's pose: the latest pose
+    of the map, drawn as its arrow)."""
     img = np.array(bev.bev_image(), np.uint8, copy=True)
     refs = list(refs)
     edges = [graph.edges[r] for r in refs if r in graph.edges]
@@ -249,12 +298,35 @@ def bev_overview(graph: EpisodicGraph, bev: BevCanvas, refs: Iterable[str]) -> n
     for ref in dict.fromkeys(nodes):
         uv = bev.to_px(np.array([graph.nodes[ref].pose.position]))[0]
         numbered_circle(img, uv, _number(ref), radius=9)
-    return img
+    lms = [graph.landmarks[r] for r in refs if r in graph.landmarks]
+    twin = BevTwin(
+        nodes=tuple((r, _vec(graph.nodes[r].pose.position)) for r in dict.fromkeys(nodes)),
+        edges=tuple(BevEdge(e.edge_id, e.source, e.target, _points(path_points(e)))
+                    for e in edges),
+        landmarks=tuple((lm.landmark_id, lm.category, _vec(lm.position)) for lm in lms),
+        agent=_agent_pose(bev),
+    )  # fmt: skip
+    return img, twin
 
 
 def graph_bev(graph: EpisodicGraph, bev: BevCanvas) -> EvidenceImage:
     """The BEV of every entity in memory (the `full_graph` ablation's map)."""
-    return _evidence("graph", "bev", "BEV of every entity", bev_overview(graph, bev, graph.refs()))
+    img, twin = bev_overview_twin(graph, bev, graph.refs())
+    return _evidence("graph", "bev", "BEV of every entity", img, (), Shown(bev=twin))
+
+
+def _agent_pose(bev: BevCanvas) -> Pose | None:
+    """The agent pose a BEV draws (its arrow), when the canvas has one."""
+    poses = getattr(bev, "poses", None)
+    return poses[-1] if poses else None
+
+
+def _vec(p: Sequence[float]) -> tuple[float, float, float]:
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+def _points(pts: np.ndarray) -> tuple[tuple[float, float, float], ...]:
+    return tuple(_vec(p) for p in pts)
 
 
 def _view(graph: EpisodicGraph, node: PlaceNode, k: int) -> np.ndarray:
@@ -275,11 +347,11 @@ def _scaled_view(graph: EpisodicGraph, node: PlaceNode, k: int) -> tuple[np.ndar
 
 
 def _evidence(ref: str, field: str, label: str, img: np.ndarray,
-              records: tuple[str, ...] = ()) -> EvidenceImage:  # fmt: skip
+              records: tuple[str, ...] = (), shows: Shown = Shown()) -> EvidenceImage:  # fmt: skip
     """An evidence image: `img` below a caption band, so caption and overlays never
     hide each other (the image content starts at row `CAPTION_BAND`)."""
     band = caption(np.zeros((CAPTION_BAND, img.shape[1], 3), np.uint8), label, scale=LABEL_SCALE)
-    return EvidenceImage(ref, field, label, np.vstack([band, img]), records)
+    return EvidenceImage(ref, field, label, np.vstack([band, img]), records, shows)
 
 
 def _number(ref: str) -> int:
@@ -337,57 +409,208 @@ def _cover(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(img, target, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
 
 
-# -- geometric records as text -----------------------------------------------------------
+# -- geometric records: data, rendered as text -------------------------------------------
+@dataclass(frozen=True)
+class NodeRecord:
+    """A place: floor, base pose (world x, y, z metres; yaw radians)."""
+
+    ref: str
+    floor: int
+    pose: Pose
+
+    def text(self) -> str:
+        """Pose, floor and the world heading (degrees) of each view of a node."""
+        yaw = self.pose.yaw
+        faces = "/".join(fmt_deg(yaw + k * math.pi / 2) for k in range(len(DIRECTIONS)))
+        return (
+            f"{self.ref}: floor {self.floor}, at {fmt_xz(self.pose.position)}, "
+            f"views {'/'.join(DIRECTIONS)} face {faces} deg"
+        )
+
+
+@dataclass(frozen=True)
+class DetectionRecord:
+    """One detection at a place: the landmark it joined, its class, the view index, the
+    score, the landmark's position and its ground distance from the place (metres)."""
+
+    ref: str
+    category: str
+    view: int
+    score: float
+    position: tuple[float, float, float]
+    distance: float
+
+    def text(self) -> str:
+        return (f"{self.ref} {self.category} ({DIRECTIONS[self.view]}, score {self.score:.2f})"
+                f" at {fmt_xz(self.position)}, {self.distance:.1f} m")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class NodeDetectionsRecord:
+    """Every detection made at a place."""
+
+    ref: str
+    detections: tuple[DetectionRecord, ...]
+
+    def text(self) -> str:
+        return f"{self.ref} detections: " + "; ".join(d.text() for d in self.detections)
+
+
+@dataclass(frozen=True)
+class EdgeRecord:
+    """A move: its places, relation, walked length (metres), start and end pose and how
+    often it was traversed."""
+
+    ref: str
+    source: str
+    target: str
+    relation: str
+    length: float
+    start: Pose
+    end: Pose
+    traversals: int
+
+    def text(self) -> str:
+        """Relation, walked length (metres), start and end pose and traversal count."""
+        a, b = self.start, self.end
+        return (
+            f"{self.ref}: {self.source}->{self.target} {self.relation}, path "
+            f"{self.length:.1f} m, start {fmt_xz(a.position)} heading {fmt_deg(a.yaw)}, "
+            f"end {fmt_xz(b.position)} heading {fmt_deg(b.yaw)}, traversed {self.traversals}x"
+        )
+
+
+@dataclass(frozen=True)
+class PathViewRecord:
+    """Which source view an edge's path was drawn on (`detail`: `n0 front, 12 path points`)."""
+
+    ref: str
+    detail: str
+
+    def text(self) -> str:
+        return f"{self.ref} path drawn on {self.detail}"
+
+
+@dataclass(frozen=True)
+class KeyFrameRecord:
+    """One key frame of a move: its rank (1-based), id, pose and distance from the start."""
+
+    rank: int
+    frame_id: str
+    pose: Pose
+    distance: float
+
+    def text(self) -> str:
+        return (f"{self.rank} {self.frame_id} at {fmt_xz(self.pose.position)} heading "
+                f"{fmt_deg(self.pose.yaw)}, {self.distance:.1f} m from start")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class KeyFramesRecord:
+    """The key frames of a move, in order."""
+
+    ref: str
+    frames: tuple[KeyFrameRecord, ...]
+
+    def text(self) -> str:
+        return f"{self.ref} key frames: " + "; ".join(f.text() for f in self.frames)
+
+
+@dataclass(frozen=True)
+class LandmarkSightingRecord:
+    """A kept sighting of a landmark: the place, the view index and the score."""
+
+    node: str
+    view: int
+    score: float
+
+
+@dataclass(frozen=True)
+class LandmarkRecord:
+    """A landmark: class, mean position (x, y, z metres), detection count, the places it
+    was seen from and its kept sightings."""
+
+    ref: str
+    category: str
+    position: tuple[float, float, float]
+    count: int
+    nodes: tuple[str, ...]
+    sightings: tuple[LandmarkSightingRecord, ...]
+
+    def text(self) -> str:
+        """Class, mean position (x, y, z metres), detection count and the kept sightings."""
+        x, y, z = self.position
+        kept = "; ".join(f"{s.node} {DIRECTIONS[s.view]} score {s.score:.2f}"
+                         for s in self.sightings)  # fmt: skip
+        return (
+            f"{self.ref}: {self.category} at ({x:.1f}, {y:.1f}, {z:.1f}), mean of "
+            f"{self.count} detections, seen from {', '.join(self.nodes)}; frames: {kept}"
+        )
+
+
+Record = (NodeRecord | NodeDetectionsRecord | EdgeRecord | PathViewRecord | KeyFramesRecord
+          | LandmarkRecord)  # fmt: skip
+
+
+def node_record(node: PlaceNode) -> NodeRecord:
+    return NodeRecord(node.node_id, node.floor, node.pose)
+
+
+def node_landmarks_record(graph: EpisodicGraph, node: PlaceNode) -> NodeDetectionsRecord:
+    """Each detection at a node: landmark, view, score, position and distance (metres)."""
+    dets = []
+    for d in node.detections:
+        lm = graph.landmarks[d.landmark_id]
+        dist = ground_distance(lm.position, node.pose.position)
+        dets.append(DetectionRecord(lm.landmark_id, lm.category, d.view, d.score,
+                                    _vec(lm.position), dist))  # fmt: skip
+    return NodeDetectionsRecord(node.node_id, tuple(dets))
+
+
+def edge_record(edge: TransitionEdge) -> EdgeRecord:
+    a, b = edge.path[0], edge.path[-1]
+    return EdgeRecord(edge.edge_id, edge.source, edge.target, edge.relation, path_length(edge),
+                      a, b, edge.traversals)  # fmt: skip
+
+
+def key_frames_record(
+    graph: EpisodicGraph, edge: TransitionEdge, frame_ids: Sequence[str]
+) -> KeyFramesRecord:
+    """Each key frame's id, position, heading and distance from the start (metres)."""
+    frames = []
+    for i, fid in enumerate(frame_ids):
+        pose = graph.store.frame_pose(fid)
+        dist = ground_distance(pose.position, edge.path[0].position)
+        frames.append(KeyFrameRecord(i + 1, fid, pose, dist))
+    return KeyFramesRecord(edge.edge_id, tuple(frames))
+
+
+def landmark_record(lm: Landmark) -> LandmarkRecord:
+    kept = tuple(LandmarkSightingRecord(s.node_id, s.view, s.score) for s in lm.sightings)
+    return LandmarkRecord(lm.landmark_id, lm.category, _vec(lm.position), lm.count, lm.nodes, kept)
+
+
+# the text renderings, as before
 def node_text(node: PlaceNode) -> str:
     """Pose, floor and the world heading (degrees) of each view of a node."""
-    faces = "/".join(fmt_deg(node.pose.yaw + k * math.pi / 2) for k in range(len(DIRECTIONS)))
-    return (
-        f"{node.node_id}: floor {node.floor}, at {fmt_xz(node.pose.position)}, "
-        f"views {'/'.join(DIRECTIONS)} face {faces} deg"
-    )
+    return node_record(node).text()
 
 
 def node_landmarks_text(graph: EpisodicGraph, node: PlaceNode) -> str:
     """Each detection at a node: landmark, view, score, position and distance (metres)."""
-    parts = []
-    for d in node.detections:
-        lm = graph.landmarks[d.landmark_id]
-        dist = ground_distance(lm.position, node.pose.position)
-        parts.append(
-            f"{lm.landmark_id} {lm.category} ({DIRECTIONS[d.view]}, score {d.score:.2f})"
-            f" at {fmt_xz(lm.position)}, {dist:.1f} m"
-        )
-    return f"{node.node_id} detections: " + "; ".join(parts)
+    return node_landmarks_record(graph, node).text()
 
 
 def edge_text(edge: TransitionEdge) -> str:
     """Relation, walked length (metres), start and end pose and traversal count."""
-    a, b = edge.path[0], edge.path[-1]
-    return (
-        f"{edge.edge_id}: {edge.source}->{edge.target} {edge.relation}, path "
-        f"{path_length(edge):.1f} m, start {fmt_xz(a.position)} heading {fmt_deg(a.yaw)}, "
-        f"end {fmt_xz(b.position)} heading {fmt_deg(b.yaw)}, traversed {edge.traversals}x"
-    )
+    return edge_record(edge).text()
 
 
 def key_frames_text(graph: EpisodicGraph, edge: TransitionEdge, frame_ids: Sequence[str]) -> str:
     """Each key frame's id, position, heading and distance from the start (metres)."""
-    parts = []
-    for i, fid in enumerate(frame_ids):
-        pose = graph.store.frame_pose(fid)
-        dist = ground_distance(pose.position, edge.path[0].position)
-        parts.append(
-            f"{i + 1} {fid} at {fmt_xz(pose.position)} heading {fmt_deg(pose.yaw)}, "
-            f"{dist:.1f} m from start"
-        )
-    return f"{edge.edge_id} key frames: " + "; ".join(parts)
+    return key_frames_record(graph, edge, frame_ids).text()
 
 
 def landmark_text(lm: Landmark) -> str:
     """Class, mean position (x, y, z metres), detection count and the kept sightings."""
-    x, y, z = lm.position
-    kept = "; ".join(f"{s.node_id} {DIRECTIONS[s.view]} score {s.score:.2f}" for s in lm.sightings)
-    return (
-        f"{lm.landmark_id}: {lm.category} at ({x:.1f}, {y:.1f}, {z:.1f}), mean of {lm.count} "
-        f"detections, seen from {', '.join(lm.nodes)}; frames: {kept}"
-    )
+    return landmark_record(lm).text()

@@ -80,7 +80,14 @@ class FieldInfo:
 
 @dataclass(frozen=True)
 class IndexEntry:
-    """One entity of the index; `missing` names each unavailable field with the reason."""
+    """One entity of the index; `missing` names each unavailable field with the reason.
+
+    Beside its text (`summary`, knowledge, fields) the entry holds, as data, what that
+    text shows: the `floor`; the refs it is tied to (an edge's `source`, `target` and
+    `relation`; a node's `landmarks`; a landmark's `category` and the `nodes` it was
+    detected from); `count` (a landmark's detections, an edge's traversals); `current`
+    for the node the index is taken at. `position` (world x, y, z) and `heading`
+    (radians) only when the index shows geometry."""
 
     ref: str
     kind: EntityKind
@@ -88,6 +95,17 @@ class IndexEntry:
     knowledge: Knowledge
     fields: dict[str, FieldInfo]
     missing: dict[str, str] = field(default_factory=dict)
+    floor: int = 0
+    source: str | None = None
+    target: str | None = None
+    relation: str | None = None
+    landmarks: tuple[str, ...] = ()
+    category: str | None = None
+    nodes: tuple[str, ...] = ()
+    count: int = 1
+    current: bool = False
+    position: tuple[float, float, float] | None = None
+    heading: float | None = None
 
     def text(self) -> str:
         lines = [self.summary]
@@ -193,7 +211,10 @@ def _node_entry(node: PlaceNode, here: PlaceNode | None, know: Knowledge,
         fields["landmarks"] = FieldInfo("landmarks", len(views), "view", obs, lms)
     else:
         missing["landmarks"] = f"no landmark was detected at {node.node_id}"
-    return IndexEntry(node.node_id, "node", summary, know, fields, missing)
+    lms = tuple(dict.fromkeys(d.landmark_id for d in node.detections))
+    geo = {"position": tuple(node.pose.position), "heading": node.pose.yaw} if geometry else {}
+    return IndexEntry(node.node_id, "node", summary, know, fields, missing, floor=node.floor,
+                      landmarks=lms, current=current, **geo)  # fmt: skip
 
 
 def _edge_entry(graph: EpisodicGraph, edge: TransitionEdge, know: Knowledge,
@@ -206,6 +227,8 @@ def _edge_entry(graph: EpisodicGraph, edge: TransitionEdge, know: Knowledge,
         summary += (f", {path_length(edge):.1f} m, heading {fmt_deg(a.yaw)} -> "
                     f"{fmt_deg(b.yaw)}")  # fmt: skip
     summary += f", traversed {edge.traversals}x" if edge.traversals > 1 else ""
+    ties = {"floor": floor, "source": edge.source, "target": edge.target,
+            "relation": edge.relation, "count": edge.traversals}  # fmt: skip
     fields, missing = {}, {}
     if len(path_points(edge)) < 2:
         missing["rgb"] = missing["trajectory"] = f"{edge.edge_id} did not change position"
@@ -224,7 +247,7 @@ def _edge_entry(graph: EpisodicGraph, edge: TransitionEdge, know: Knowledge,
         fields["movement_rgb"] = FieldInfo("movement_rgb", len(frames), "key frame", frames)
     else:
         missing["movement_rgb"] = f"no frames were recorded on {edge.edge_id}"
-    return IndexEntry(edge.edge_id, "edge", summary, know, fields, missing)
+    return IndexEntry(edge.edge_id, "edge", summary, know, fields, missing, **ties)
 
 
 def _landmark_entry(graph: EpisodicGraph, lm: Landmark, here: PlaceNode | None,
@@ -235,4 +258,6 @@ def _landmark_entry(graph: EpisodicGraph, lm: Landmark, here: PlaceNode | None,
                f"{lm.count}x from {', '.join(lm.nodes)}")  # fmt: skip
     obs = tuple(s.obs_id for s in lm.sightings)
     fields = {"rgb": FieldInfo("rgb", len(obs), "frame", obs)}
-    return IndexEntry(lm.landmark_id, "landmark", summary, know, fields)
+    geo = {"position": tuple(lm.position)} if geometry else {}
+    ties = {"floor": floor, "category": lm.category, "nodes": tuple(lm.nodes), "count": lm.count}
+    return IndexEntry(lm.landmark_id, "landmark", summary, know, fields, **ties, **geo)

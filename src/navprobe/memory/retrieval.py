@@ -15,22 +15,25 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError
 
+from navprobe.mapping.overlays import BevTwin
 from navprobe.memory.errors import RequestError, validation_problems
 from navprobe.memory.evidence import (
     BevCanvas,
     EvidenceImage,
-    bev_overview,
-    edge_text,
+    PathViewRecord,
+    Record,
+    bev_overview_twin,
+    edge_record,
     edge_trajectory,
     edge_view,
     graph_bev,
-    key_frames_text,
+    key_frames_record,
     landmark_frames,
-    landmark_text,
+    landmark_record,
     movement_sheet,
     node_landmarks,
-    node_landmarks_text,
-    node_text,
+    node_landmarks_record,
+    node_record,
     node_views,
 )
 from navprobe.memory.graph import EpisodicGraph
@@ -67,15 +70,21 @@ class RetrievalRequest(BaseModel):
 
 @dataclass(frozen=True, eq=False)
 class EvidenceBatch:
-    """Retrieved evidence: images, geometric records (text lines), the (ref, fields)
-    actually rendered and the fields skipped because they were already provided."""
+    """Retrieved evidence: images (each with the twin of what it shows), the geometric
+    records (structured data; `records` is their text), the (ref, fields) actually
+    rendered and the fields skipped because they were already provided."""
 
     query: str
     images: tuple[EvidenceImage, ...]
-    records: tuple[str, ...]
+    facts: tuple[Record, ...]
     items: tuple[tuple[str, tuple[str, ...]], ...]
     skipped: tuple[str, ...] = ()
     over_cap: tuple[str, ...] = ()  # fields left out: their images exceed the round's cap
+
+    @property
+    def records(self) -> tuple[str, ...]:
+        """The records as the text lines the model reads."""
+        return tuple(f.text() for f in self.facts)
 
     def text(self) -> str:
         """The text that accompanies the images in the model's context."""
@@ -127,7 +136,7 @@ class Retriever:
         plan = [(e, e.fields[f]) for e in self.index.entries.values() for f in e.retrievable()]
         batch = self._render("everything in memory", plan, [])
         images = (*batch.images, graph_bev(self.graph, self.bev))
-        return FullGraphContext(f"{self.index.text()}\n{batch.text()}", images)
+        return FullGraphContext(f"{self.index.text()}\n{batch.text()}", images, batch.facts)
 
     def _plan(self, req: RetrievalRequest) -> tuple[Plan, list[str]]:
         problems, plan, skipped = [], {}, []
@@ -177,38 +186,42 @@ class Retriever:
         return EvidenceBatch(query, tuple(images), tuple(records), done, tuple(skipped),
                              tuple(over))  # fmt: skip
 
-    def _entity_text(self, entry: IndexEntry) -> str:
+    def _entity_text(self, entry: IndexEntry) -> Record:
         entity = self.graph.entity(entry.ref)
-        return {"node": node_text, "edge": edge_text, "landmark": landmark_text}[entry.kind](entity)
+        make = {"node": node_record, "edge": edge_record, "landmark": landmark_record}
+        return make[entry.kind](entity)
 
-    def _field(self, entry: IndexEntry, info: FieldInfo) -> tuple[list[EvidenceImage], list[str]]:
-        """Images and extra record lines of one field."""
+    def _field(self, entry: IndexEntry,
+               info: FieldInfo) -> tuple[list[EvidenceImage], list[Record]]:  # fmt: skip
+        """Images and extra records of one field."""
         g, ref = self.graph, entry.ref
         match entry.kind, info.name:
             case "node", "rgb":
                 return node_views(g, g.nodes[ref]), []
             case "node", "landmarks":
-                return node_landmarks(g, g.nodes[ref]), [node_landmarks_text(g, g.nodes[ref])]
+                return node_landmarks(g, g.nodes[ref]), [node_landmarks_record(g, g.nodes[ref])]
             case "edge", "rgb":
                 edge = g.edges[ref]
                 view = g.nodes[edge.source].obs_ids.index(info.records[0])
-                return [edge_view(g, edge, view)], [f"{ref} path drawn on {info.detail}"]
+                return [edge_view(g, edge, view)], [PathViewRecord(ref, info.detail)]
             case "edge", "trajectory":
                 return [edge_trajectory(g, g.edges[ref], self.bev)], []
             case "edge", "movement_rgb":
                 edge = g.edges[ref]
                 sheet = movement_sheet(g, edge, info.records)
-                return [sheet], [key_frames_text(g, edge, info.records)]
+                return [sheet], [key_frames_record(g, edge, info.records)]
             case _:
                 return landmark_frames(g, g.landmarks[ref]), []
 
 
 @dataclass(frozen=True, eq=False)
 class FullGraphContext:
-    """The `full_graph` ablation's context: all text and every image it attaches."""
+    """The `full_graph` ablation's context: all text, every image it attaches (each with
+    what it shows) and the records the text renders."""
 
     text: str
     images: tuple[EvidenceImage, ...]
+    facts: tuple[Record, ...] = ()
 
     def size(self) -> ContextSize:
         pixels = sum(im.image.shape[0] * im.image.shape[1] for im in self.images)
@@ -300,7 +313,11 @@ class Workspace:
 
     def bev_image(self, graph: EpisodicGraph, bev: BevCanvas) -> np.ndarray:
         """The current BEV with every entity inspected in this decision."""
-        return bev_overview(graph, bev, self.inspected)
+        return bev_overview_twin(graph, bev, self.inspected)[0]
+
+    def bev(self, graph: EpisodicGraph, bev: BevCanvas) -> tuple[np.ndarray, BevTwin]:
+        """The cumulative BEV of the inspected entities and the twin of what it draws."""
+        return bev_overview_twin(graph, bev, self.inspected)
 
     def text(self) -> str:
         """Rounds, failures, updates and references for the next executive call."""

@@ -1,9 +1,29 @@
 """What each reasoning role is given: typed, robot-legal contexts.
 
-A context carries both what a vision model reads (rendered text and images) and the
-structured state it was rendered from (detections, the map, memory), so that the
-scripted reasoner can reason on the same information without parsing text. Images are
-RGB uint8 arrays; positions are world metres (Habitat frame).
+**Rule: a role's context holds its rendered text and images and, beside them, only the
+structured data they were drawn from** (their structured twins):
+
+- the memory index: `MemoryIndex` entries (ref, floor, tied refs, counts, knowledge,
+  fields; positions only with `index_geometry`), never the graph it was built from;
+- the current views: `PlaceViews` (the robot's own pose, each view's camera pose, each
+  detection with its category, score, box, landmark ref and world point, the visited
+  places marked on the views, the path of the arriving move drawn on them);
+- the task state, the decision's working memory, the candidates;
+- retrieved evidence: `EvidenceBatch` records (structured `memory.evidence` records
+  that its text renders) and, per image, what it shows (`EvidenceImage.shows`: the
+  camera pose and boxes of a view, a drawn path, the twin of a map);
+- a shown BEV: its `BevTwin` (drawn nodes, edges with paths, landmarks, candidates,
+  the agent pose and trail), never the occupancy grid.
+
+No `EpisodicGraph`, `EntityKnowledge`, `OccupancyMap` or `RecordStore` reaches a
+reasoner (tests/test_context_boundary.py walks every context of real episodes). A
+model has no memory across calls, and neither may the scripted reasoner: what it knows
+of the past is what the index, the working memory and the evidence it retrieves show.
+
+A detection's world point is kept: it is what the view's depth says of where the seen
+object stands (the robot's own perception), the reading a model makes by eye from the
+same image. Images are RGB uint8 arrays; positions are world metres (Habitat frame),
+yaws radians.
 """
 
 from __future__ import annotations
@@ -16,13 +36,55 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import Detection
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.occupancy import OccupancyMap
+from navprobe.mapping.overlays import BevTwin
+from navprobe.memory.evidence import Record
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex
-from navprobe.memory.knowledge import EntityKnowledge
-from navprobe.memory.retrieval import EvidenceBatch, Workspace
+from navprobe.memory.knowledge import EntityKnowledge, KnowledgeItem
+from navprobe.memory.retrieval import EvidenceBatch, FullGraphContext, Workspace
 from navprobe.memory.task_state import TaskState
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.roles import Conclusion, SkillAction
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SeenObject:
+    """A detection in one of the current views: landmark ref, category, score, pixel box
+    (x0, y0, x1, y1), view index (0-3) and its world point from depth (metres)."""
+
+    ref: str
+    category: str
+    score: float
+    box: tuple[int, int, int, int]
+    view: int
+    position: Vec3
+
+
+@dataclass(frozen=True)
+class PlaceViews:
+    """The structured twin of a place's 4 views as shown: the place, its floor, the
+    robot's base pose there, each view's camera pose, the detections (with their refs
+    as boxed on the views), the visited places marked on the views ((ref, view index,
+    world point)) and the drawn path of the move that arrived (world points)."""
+
+    node_id: str
+    floor: int
+    pose: Pose
+    cameras: tuple[Pose, ...]
+    objects: tuple[SeenObject, ...] = ()
+    marks: tuple[tuple[str, int, Vec3], ...] = ()
+    arrived: tuple[Vec3, ...] = ()
+
+
+@dataclass(frozen=True)
+class PlaceMark:
+    """A visited place as the visited-places list shows it: ref, floor, base position."""
+
+    ref: str
+    floor: int
+    position: Vec3
 
 
 @dataclass
@@ -86,6 +148,10 @@ class ExecutiveContext:
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stop_objective: str | None = None
     approach_frames: list[np.ndarray] = field(default_factory=list)
+    current: PlaceViews | None = None
+    inspected_bev: np.ndarray | None = None  # the workspace's cumulative BEV, once inspected
+    inspected: BevTwin | None = None  # what it draws
+    preload: FullGraphContext | None = None  # full_graph: its text, images and records
 
 
 @dataclass
@@ -98,6 +164,8 @@ class EkmContext:
     workspace: Workspace
     knowledge: EntityKnowledge
     graph: EpisodicGraph
+    records: tuple[Record, ...] = ()  # the records retrieved in the decision (in `text`)
+    known: dict[str, tuple[KnowledgeItem, ...]] = field(default_factory=dict)  # as shown
 
 
 @dataclass
@@ -128,6 +196,9 @@ class SkillContext:
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stored: bool = False
     anchors: list[str] = field(default_factory=list)
+    current: PlaceViews | None = None
+    bev_twin: BevTwin | None = None
+    places: tuple[PlaceMark, ...] = ()  # the visited-places list
 
 
 @dataclass
@@ -148,3 +219,4 @@ class GroundContext:
     previous_failure: str | None = None
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stored_at: str | None = None
+    bev_twin: BevTwin | None = None

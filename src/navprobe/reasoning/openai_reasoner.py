@@ -21,7 +21,7 @@ from navprobe.core.observation import Detection
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.overlays import BEV_LONG_SIDE_MAX_PX
 from navprobe.memory.evidence import fmt_deg, fmt_xz, ground_distance
-from navprobe.memory.graph import DIRECTIONS, EpisodicGraph
+from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.task_state import TaskState
 from navprobe.reasoning.backend import OpenAIBackend
 from navprobe.reasoning.contexts import (
@@ -31,6 +31,8 @@ from navprobe.reasoning.contexts import (
     ExecutiveContext,
     GroundContext,
     PlaceContext,
+    PlaceMark,
+    PlaceViews,
     SkillContext,
 )
 from navprobe.reasoning.messages import Image, Message
@@ -96,7 +98,7 @@ class OpenAIReasoner:
             "retrieval": _retrieval(ctx),
             "terminal_check": _terminal(ctx),
             "working_memory": ctx.working_memory.text(),
-            "detections": _landmark_detections(ctx.graph, ctx.node_id),
+            "detections": _landmark_detections(ctx.current),
             "task_state": _executive_task_state(ctx.task_state),
             "index": ctx.index_text,
             "workspace": ctx.workspace.text(),
@@ -121,7 +123,7 @@ class OpenAIReasoner:
             "task_state": ctx.task_state.render() if ctx.task_state else "not kept",
             "assessment": ctx.assessment,
             "conclusions": _conclusions(ctx.conclusions),
-            "visited": _visited(ctx.graph, ctx.node_id, ctx.pose, ctx.stored),
+            "visited": _visited(ctx.places, ctx.node_id, ctx.pose, ctx.stored),
             "candidates": _candidate_counts(ctx.candidates),
             "detections": _detections(ctx.detections),
             "working_memory": ctx.working_memory.text(),
@@ -214,14 +216,15 @@ def _executive_images(ctx: ExecutiveContext) -> Captioned:
     evidence = ctx.evidence.images if ctx.evidence else ()
     images = [(f"retrieved {im.label} ({im.ref}.{im.field})", _own_size(im.image))
               for im in evidence]  # fmt: skip
+    preloaded = [im.image for im in ctx.preload.images] if ctx.preload else []
     images += [
         (f"preloaded memory image {k}", _own_size(image))
-        for k, image in enumerate(ctx.preloaded_images, start=1)
+        for k, image in enumerate(preloaded, start=1)
     ]
     images += _views(ctx.node_id, ctx.views, "current view ")
     images += [(f"approach move frame {k}", f) for k, f in enumerate(ctx.approach_frames, 1)]
-    if ctx.workspace.inspected:
-        images.append((INSPECTED_BEV, ctx.workspace.bev_image(ctx.graph, ctx.occupancy)))
+    if ctx.inspected_bev is not None:
+        images.append((INSPECTED_BEV, ctx.inspected_bev))
     return images
 
 
@@ -275,14 +278,12 @@ def _detections(detections: Sequence[Detection]) -> str:
     return "\n".join(lines)
 
 
-def _landmark_detections(graph: EpisodicGraph, node_id: str) -> str:
+def _landmark_detections(current: PlaceViews) -> str:
     """A place's detections per view as `landmark_3 chair 0.72`: the refs the index and
     the boxes on the views use."""
-    node, lms = graph.nodes[node_id], graph.landmarks
     lines = []
     for k, direction in enumerate(DIRECTIONS):
-        found = [f"{d.landmark_id} {lms[d.landmark_id].category} {d.score:.2f}"
-                 for d in node.detections if d.view == k]  # fmt: skip
+        found = [f"{o.ref} {o.category} {o.score:.2f}" for o in current.objects if o.view == k]
         lines.append(f"{direction}: {', '.join(found) or 'none'}")
     return "\n".join(lines)
 
@@ -296,16 +297,16 @@ def _conclusions(conclusions: Sequence[Conclusion]) -> str:
     return "\n".join(lines) or "none (no retrieval in this decision)"
 
 
-def _visited(graph: EpisodicGraph, here: str, pose: Pose, stored: bool = False) -> str:
+def _visited(marks: Sequence[PlaceMark], here: str, pose: Pose, stored: bool = False) -> str:
     """Visited places with their floor and distance from the current pose, or after a
     Backtrack switch (`stored`) from the planning viewpoint `here`, where the robot is not."""
     places, suffix = [], f" from {here}" if stored else ""
-    for n in graph.nodes.values():
-        if n.node_id == here:
+    for n in marks:
+        if n.ref == here:
             where = "planning viewpoint, the robot is not here" if stored else "current"
         else:
-            where = f"{ground_distance(n.pose.position, pose.position):.1f} m{suffix}"
-        places.append(f"{n.node_id} (floor {n.floor}, {where})")
+            where = f"{ground_distance(n.position, pose.position):.1f} m{suffix}"
+        places.append(f"{n.ref} (floor {n.floor}, {where})")
     return ", ".join(places) or "none"
 
 
