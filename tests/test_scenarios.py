@@ -97,38 +97,46 @@ def test_the_twin_passes_the_same_landmark_the_other_way():
 # -- a turn after a room ---------------------------------------------------------------
 
 
-def test_the_turn_comes_after_the_room_is_entered_and_turning_before_leads_elsewhere():
-    spec = S.scenario("turn_after_room")
+@pytest.mark.parametrize(
+    "name, order", [("turn_after_room", "after"), ("turn_before_room", "before")]
+)
+def test_the_turn_is_made_on_its_side_of_the_room_and_the_other_side_leads_elsewhere(name, order):
+    spec = S.scenario(name)
     house, sim = _house(spec)
     room = house.rooms[spec.info["room_index"]]
-    assert [r.type for r in house.rooms].count(room.type) == 1
+    assert [r.type for r in house.rooms].count(room.type) == 1 and spec.info["turn_order"] == order
     steps = [s.lower() for s in route_objectives(spec.instruction)]
     turn_step = f"turn {spec.info['turn_side']}"
     enter_step = f"enter the {room.type.replace('_', ' ')}"
-    assert steps.index(enter_step) + 1 == steps.index(turn_step)
+    first, second = (enter_step, turn_step) if order == "after" else (turn_step, enter_step)
+    assert steps.index(first) + 1 == steps.index(second)
     locs = np.asarray(spec.gt_locations)
     inside = [room.rect.contains(p[0], p[2]) for p in locs]
     enter = inside.index(True)
-    # the first change of heading by 60 deg or more after entering is made in the room
-    base = heading_to(locs[enter - 1], locs[enter])
-    turned = next(
-        i for i in range(enter, len(locs) - 1)
-        if abs(wrap_angle(heading_to(locs[i], locs[i + 1]) - base)) >= math.radians(60)
-    )  # fmt: skip
-    assert turned > enter and inside[turned]
+    assert all(inside[enter : enter + 3])  # really in the room, not grazing its edge
+    base = heading_to(locs[enter - 1], locs[enter])  # the heading through the entry
     sign = 1 if spec.info["turn_side"] == "left" else -1
-    assert (
-        sign * wrap_angle(heading_to(locs[turned], locs[min(turned + 4, len(locs) - 1)]) - base) > 0
-    )
-    # the same turn made just before the room, then straight on, ends far from the goal
-    before = locs[enter - 1]
-    sim.reset(before, heading_to(locs[enter - 2], locs[enter]) + sign * math.pi / 2)
+    far = math.radians(60)
+    if order == "after":  # the first change of heading by 60 deg or more is in the room
+        k = next(i for i in range(enter, len(locs) - 1)
+                 if abs(wrap_angle(heading_to(locs[i], locs[i + 1]) - base)) >= far)  # fmt: skip
+        assert inside[k] and k > enter
+        assert sign * wrap_angle(heading_to(locs[k], locs[min(k + 4, len(locs) - 1)]) - base) > 0
+        at, ahead = locs[enter - 1], heading_to(locs[enter - 2], locs[enter])
+    else:  # the latest heading 60 deg or more off, before the entry, is in the room left
+        k = next(i for i in range(enter - 1, 0, -1)
+                 if abs(wrap_angle(heading_to(locs[i - 1], locs[i]) - base)) >= far)  # fmt: skip
+        left_room = house.room_at(locs[enter - 1][0], locs[enter - 1][2], 0)
+        assert left_room.rect.contains(locs[k][0], locs[k][2]) and not any(inside[k:enter])
+        assert sign * wrap_angle(base - heading_to(locs[max(k - 4, 0)], locs[k])) > 0
+        at, ahead = locs[enter + 1], heading_to(locs[enter], locs[enter + 2])
+    # the same turn on the other side of the entry, then straight on, ends far from the goal
+    sim.reset(at, ahead + sign * math.pi / 2)
     for _ in range(40):
         if sim.step(Action.MOVE_FORWARD).collided:
             break
     end = np.asarray(sim.pose.position)
     assert sim.geodesic_distance(end, spec.goal_position) > spec.goal_radius
-    assert not room.rect.contains(end[0], end[2])
 
 
 # -- an ObjectNav target seen early and left behind -------------------------------------
@@ -202,12 +210,13 @@ def test_the_objectnav_target_is_seen_from_the_start_while_exploration_leads_awa
 
 
 def test_the_route_searches_find_the_written_parameters():
-    assert S.search_turn() == S.PARAMS["turn_after_room"]
+    assert S.search_turn("after") == S.PARAMS["turn_after_room"]
     assert S.search_pass() == S.PARAMS["pass_left"]
 
 
 @pytest.mark.slow
-def test_the_objectnav_search_finds_the_written_parameters():
+def test_the_slower_searches_find_the_written_parameters():
+    assert S.search_turn("before") == S.PARAMS["turn_before_room"]
     assert S.search_seen_early(accept=frontiers_lead_away) == S.PARAMS["seen_early"]
 
 

@@ -7,15 +7,17 @@ predicate needs memory of what was seen earlier:
   after it ("... pass the sofa on your left, then turn right ..."); the twin walks
   the same stretch the other way, so the same landmark is on the other side.
 - `turn_after_room`: a VLN route that enters a named room and only then turns
-  ("enter the hallway, then turn left ..."); the same turn taken before the room
+  ("enter the living room, then turn right ..."); the same turn taken before the room
   leads somewhere else (more than the success radius from the goal).
+  `turn_before_room`: the converse, a turn made just before entering a named room
+  ("turn right, then enter the living room"); turning once inside leads elsewhere.
 - `seen_early`: an ObjectNav episode whose target (the only one of its category in
   the house) is in view from the start, through a door, while the start room's
   nearest door leads away from it: returning needs remembering where it was seen.
 
 The fixed parameters (house seed, endpoints) were found once by the `search_*`
-functions below with the simulator's own navigation (`find_all()` re-runs them, a
-few seconds each) and are written in `PARAMS`; `facts(name)` recomputes, from the
+functions below with the simulator's own navigation (`find_all()` re-runs them,
+about a minute in all) and are written in `PARAMS`; `facts(name)` recomputes, from the
 house's ground truth, the property each scenario claims (tests check it). The
 episodes are rebuilt from those parameters, deterministically. Datasets:
 `builtin:scenario:<name>`, `builtin:scenario:vln`, `builtin:scenario:objectnav`.
@@ -47,7 +49,7 @@ from navprobe.sim.episodes import (
     view_points,
 )
 from navprobe.sim.furnish import OBJECTNAV_TARGETS, PlacedObject
-from navprobe.sim.house import House, doors_of, generate_house
+from navprobe.sim.house import House, HouseSpec, doors_of, generate_house
 from navprobe.sim.instructions import PHRASES, RouteEvent, pretty
 from navprobe.sim.layout import Door
 from navprobe.sim.simulator import Action, SimConfig, Simulator
@@ -69,7 +71,7 @@ class RouteParams:
     start_object: int
     goal_object: int
     landmark: int | None = None  # the passed landmark (pass scenarios)
-    room: int | None = None  # the room entered before the turn (turn scenario)
+    room: int | None = None  # the room whose entry the turn follows or precedes
 
 
 @dataclass(frozen=True)
@@ -82,13 +84,15 @@ class SearchParams:
     yaw: float
 
 
-# Found once by find_all() (search_pass(), search_turn(), and search_seen_early() with
-# the `accept` of tests/test_scenarios.py: the largest and the nearest frontier of the
-# agent's start-panorama map also lead away from the target), with their default house
-# seeds (0 up, one floor): the first fitting route or start. Seconds: 3.9, 0.3, 32.
+# Found once by find_all() (search_pass(), search_turn("after" | "before"), and
+# search_seen_early() with the `accept` of tests/test_scenarios.py: the largest and
+# the nearest frontier of the agent's start-panorama map also lead away from the
+# target), over their default house seeds (0 up, one floor): the first fitting route
+# or start. Search times here: 4, 2, 16 and 32 s.
 PARAMS: dict[str, RouteParams | SearchParams] = {
     "pass_left": RouteParams(1, start_object=36, goal_object=41, landmark=49),
     "turn_after_room": RouteParams(0, start_object=52, goal_object=55, room=5),
+    "turn_before_room": RouteParams(1, start_object=41, goal_object=36, room=3),
     "seen_early": SearchParams(0, "bed", start_xz=(9.5, 2.5), yaw=1.0951),
 }
 
@@ -284,24 +288,39 @@ def _pass_pair(house, sim, a, b, landmarks) -> int | None:
 # -- a turn after a room ------------------------------------------------------------------
 
 
-def _turn_after(house, sim, route: Route, room_index: int) -> tuple[RouteEvent, RouteEvent] | None:
-    """(enter, turn): the route enters room `room_index` and its next turn is made in it."""
+def _entered(house, route: Route, sim, room_index: int) -> RouteEvent | None:
+    """The route's entry into room `room_index` when it enters it exactly once."""
     enters = [
-        (k, e) for k, e in enumerate(route.room_events(house, sim))
+        e for e in route.room_events(house, sim)
         if e.kind == "enter" and house.room_at(*route.locs[e.index][[0, 2]], 0).index == room_index
     ]  # fmt: skip
-    if len(enters) != 1:
+    return enters[0] if len(enters) == 1 else None
+
+
+def turn_around_room(
+    house, sim, route: Route, room_index: int, order: str
+) -> tuple[RouteEvent, RouteEvent] | None:
+    """(enter, turn) when the route enters room `room_index` once and, for `order`
+    "after", its next turn is made in that room (at least 0.5 m in); for "before", its
+    last turn before the entry is made in the room it leaves (0.5 m or more before)."""
+    enter = _entered(house, route, sim, room_index)
+    if enter is None:
         return None
-    enter = enters[0][1]
-    turns = [t for t in route.turn_events(sim) if t.index > enter.index and t.side != "around"]
-    if not turns:
+    turns = [t for t in route.turn_events(sim) if t.side != "around"]
+    if order == "after":
+        turns = [t for t in turns if t.index > enter.index]
+        turn = turns[0] if turns else None
+        ok = turn is not None and turn.index >= enter.index + 2
+    else:
+        turns = [t for t in turns if t.index < enter.index]
+        turn = turns[-1] if turns else None
+        ok = turn is not None and 0 < turn.index <= enter.index - 2
+    if not ok:
         return None
-    turn = turns[0]
-    at = route.locs[turn.index]
+    at, before = route.locs[turn.index], route.locs[enter.index - 1]
     room = house.room_at(at[0], at[2], 0)
-    if room is None or room.index != room_index or turn.index < enter.index + 2:
-        return None
-    return enter, turn
+    wanted = room_index if order == "after" else house.room_at(before[0], before[2], 0).index
+    return (enter, turn) if room is not None and room.index == wanted else None
 
 
 def straight_from(sim: Simulator, position, yaw: float, max_m: float = 10.0) -> np.ndarray:
@@ -313,35 +332,41 @@ def straight_from(sim: Simulator, position, yaw: float, max_m: float = 10.0) -> 
     return np.asarray(sim.pose.position)
 
 
-def early_turn_end(house, sim, route: Route, enter: RouteEvent, turn: RouteEvent) -> np.ndarray:
-    """Where the same turn (90 deg to its side) taken at the last place before the room,
-    then a straight walk, leads."""
-    k = enter.index - 1
-    here, ahead = route.locs[k], route.locs[min(k + 1, len(route.locs) - 1)]
-    heading = heading_to(route.locs[max(k - 1, 0)], ahead)
+def other_turn_end(sim, route: Route, enter: RouteEvent, turn: RouteEvent, order: str):
+    """Where the same turn (90 deg to its side) taken on the other side of the room's
+    entry, then a straight walk, leads: at the last place before the room for a turn
+    made after it, at the second place inside for a turn made before it."""
+    k = enter.index - 1 if order == "after" else min(enter.index + 1, len(route.locs) - 2)
+    heading = heading_to(route.locs[max(k - 1, 0)], route.locs[k + 1])
     turned = heading + (math.pi / 2 if turn.side == "left" else -math.pi / 2)
-    return straight_from(sim, here, turned)
+    return straight_from(sim, route.locs[k], turned)
 
 
-def turn_scenario(name: str = "turn_after_room") -> EpisodeSpec:
+def turn_scenario(name: str) -> EpisodeSpec:
     p = PARAMS[name]
     assert isinstance(p, RouteParams) and p.room is not None
+    order = ORDERS[name]
     house, sim, route = _route_of(p)
-    found = _turn_after(house, sim, route, p.room)
+    found = turn_around_room(house, sim, route, p.room, order)
     if found is None:
-        raise RuntimeError(f"{name}: the route no longer turns after the room")
+        raise RuntimeError(f"{name}: the route no longer turns {order} the room")
     _, turn = found
     events = route.room_events(house, sim) + route.turn_events(sim)
     events = sorted(events, key=lambda e: e.index)
     goal_obj = _object(house, p.goal_object)
-    info = {"room_index": p.room, "room_type": house.rooms[p.room].type, "turn_side": turn.side}
+    info = {"room_index": p.room, "room_type": house.rooms[p.room].type,
+            "turn_side": turn.side, "turn_order": order}  # fmt: skip
     return _vln_spec(name, house, sim, route, [*events, _stop(house, route, goal_obj)], info)
 
 
-def search_turn(seeds=range(0, 60)) -> RouteParams | None:
+ORDERS = {"turn_after_room": "after", "turn_before_room": "before"}
+
+
+def search_turn(order: str = "after", seeds=range(0, 60)) -> RouteParams | None:
     """The first route between two landmark fronts (unique categories) that enters a room
-    of a type unique in the house, turns in it, and whose turn taken before the room
-    ends more than the success radius from the goal, in another room."""
+    of a type unique in the house and turns after (or before) entering it, with at
+    most five events, whose turn taken on the other side of the entry ends more than
+    the success radius + 1 m from the goal, outside the goal room."""
     for seed in seeds:
         house, sim = house_and_sim(seed, "vln")
         types = [r.type for r in house.rooms]
@@ -361,19 +386,19 @@ def search_turn(seeds=range(0, 60)) -> RouteParams | None:
                 for room in house.rooms:
                     if room.index in (a.room, b.room) or types.count(room.type) != 1:
                         continue
-                    if _turn_fits(house, sim, route, room.index, b):
+                    if _turn_fits(house, sim, route, room.index, b, order):
                         return RouteParams(seed, a.instance_id, b.instance_id, room=room.index)
     return None
 
 
-def _turn_fits(house, sim, route: Route, room_index: int, goal_obj: PlacedObject) -> bool:
-    found = _turn_after(house, sim, route, room_index)
+def _turn_fits(house, sim, route: Route, room_index: int, goal_obj, order: str) -> bool:
+    found = turn_around_room(house, sim, route, room_index, order)
     if found is None:
         return False
     events = route.room_events(house, sim) + route.turn_events(sim)
     if len(events) > 5:
         return False
-    end = early_turn_end(house, sim, route, *found)
+    end = other_turn_end(sim, route, *found, order)
     room = house.room_at(end[0], end[2], 0)
     far = sim.geodesic_distance(end, route.goal) > VLN_GOAL_RADIUS + 1.0
     return far and (room is None or room.index != goal_obj.room)
@@ -525,7 +550,7 @@ def facts(name: str) -> dict:
     spec = SCENARIOS[name]()
     if spec.kind == "objectnav":
         return _seen_facts(spec)
-    house, sim = house_and_sim(generate_seed(spec), "vln")
+    house, sim = house_and_sim(house_seed_of(spec), "vln")
     locs = np.asarray(spec.gt_locations)
     if "landmark_object_id" in spec.info:
         obj = _object(house, spec.info["landmark_object_id"])
@@ -535,17 +560,18 @@ def facts(name: str) -> dict:
                     locs[:, [0, 2]] - np.asarray(obj.center)[[0, 2]], axis=1)))}  # fmt: skip
     p = PARAMS[name]
     route = Route(locs[0], 0.0, np.asarray(spec.goal_position), locs, spec.gt_actions)
-    enter, turn = _turn_after(house, sim, route, p.room)
-    end = early_turn_end(house, sim, route, enter, turn)
+    order = ORDERS[name]
+    enter, turn = turn_around_room(house, sim, route, p.room, order)
+    end = other_turn_end(sim, route, enter, turn, order)
     end_room = house.room_at(end[0], end[2], 0)
     return {"enter_index": enter.index, "turn_index": turn.index, "turn_side": turn.side,
             "turn_room": house.room_at(*locs[turn.index][[0, 2]], 0).index,
-            "early_end_room": None if end_room is None else end_room.index,
-            "early_end_to_goal_m": sim.geodesic_distance(end, spec.goal_position)}  # fmt: skip
+            "other_end_room": None if end_room is None else end_room.index,
+            "other_end_to_goal_m": sim.geodesic_distance(end, spec.goal_position)}  # fmt: skip
 
 
 def _seen_facts(spec: EpisodeSpec) -> dict:
-    house, sim = house_and_sim(generate_seed(spec), "objectnav")
+    house, sim = house_and_sim(house_seed_of(spec), "objectnav")
     start = np.asarray(spec.start_position)
     (goal,) = spec.object_goals
     yaw = quat_to_yaw(spec.start_rotation)
@@ -561,16 +587,18 @@ def _seen_facts(spec: EpisodeSpec) -> dict:
     }  # fmt: skip
 
 
-def generate_seed(spec: EpisodeSpec) -> int:
-    from navprobe.sim.house import HouseSpec
-
+def house_seed_of(spec: EpisodeSpec) -> int:
     return HouseSpec.parse(spec.scene_id).seed
 
 
 def find_all() -> dict[str, RouteParams | SearchParams | None]:
     """Re-run the searches (how `PARAMS` was found)."""
-    return {"pass_left": search_pass(), "turn_after_room": search_turn(),
-            "seen_early": search_seen_early()}  # fmt: skip
+    return {
+        "pass_left": search_pass(),
+        "turn_after_room": search_turn("after"),
+        "turn_before_room": search_turn("before"),
+        "seen_early": search_seen_early(),
+    }
 
 
 # --- the catalogue ------------------------------------------------------------------------
@@ -578,10 +606,14 @@ def find_all() -> dict[str, RouteParams | SearchParams | None]:
 SCENARIOS: dict[str, Callable[[], EpisodeSpec]] = {
     "pass_left": lambda: pass_scenario("pass_left", reverse=False),
     "pass_right": lambda: pass_scenario("pass_right", reverse=True),
-    "turn_after_room": turn_scenario,
+    "turn_after_room": lambda: turn_scenario("turn_after_room"),
+    "turn_before_room": lambda: turn_scenario("turn_before_room"),
     "seen_early": seen_early_scenario,
 }
-GROUPS = {"vln": ("pass_left", "pass_right", "turn_after_room"), "objectnav": ("seen_early",)}
+GROUPS = {
+    "vln": ("pass_left", "pass_right", "turn_after_room", "turn_before_room"),
+    "objectnav": ("seen_early",),
+}
 
 
 def scenario(name: str) -> EpisodeSpec:
