@@ -141,3 +141,32 @@ def test_an_output_path_that_is_a_file_is_called_a_file(tmp_path):
     one_line_error(navprobe("sim", "render", "--out", str(blocker)), 2, f"{blocker} is a file")
     one_line_error(navprobe("report", str(blocker)), 2, f"{blocker} is a file")
     assert blocker.read_text() == "not a folder" and os.listdir(tmp_path) == ["file"]
+
+
+def test_a_report_replaces_its_own_earlier_report_without_force(tmp_path):
+    from navprobe.cli.outputs import REPORT, claimed
+
+    folder = tmp_path / "report"
+    with claimed(folder, REPORT, force=False):
+        (folder / "tables.md").write_text("old")
+        (folder / "ablation_x.csv").write_text("old")  # a table the next report no longer has
+    with claimed(folder, REPORT, force=False):  # its own report: replaced
+        (folder / "tables.md").write_text("new")
+    assert (folder / "tables.md").read_text() == "new" and not (folder / "ablation_x.csv").exists()
+
+
+def test_a_report_never_replaces_files_it_did_not_write(tmp_path):
+    from navprobe.cli.outputs import REPORT, RUN, claimed
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "tables.md").write_text("the user's")
+    with pytest.raises(ValueError, match="not empty"), claimed(mine, REPORT, force=False):
+        pass
+    other = tmp_path / "run"
+    with claimed(other, RUN, force=False):
+        (other / "metrics.json").write_text("{}")
+    with pytest.raises(ValueError, match="not empty"), claimed(other, REPORT, force=False):
+        pass
+    assert (mine / "tables.md").read_text() == "the user's"
+    assert (other / "metrics.json").exists()

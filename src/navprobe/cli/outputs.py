@@ -12,6 +12,8 @@ folder with `claimed`:
   when it wrote them, and nothing else: a file it did not write stays, and if such a
   file has a name the command writes, the command refuses rather than mix or delete;
 - `eval` resumes its own evaluation folder without `--force` (that is how it resumes);
+- `report` writes derived files only: it replaces its own earlier report without
+  `--force` (a folder whose manifest names `report`);
 - caches a command reads again (`cache.sqlite`, the query-label store) are kept and do
   not make a folder "not empty".
 
@@ -47,12 +49,14 @@ FORCE = typer.Option(False, "--force", help="replace what navprobe wrote in the 
 class Outputs:
     """What a command writes in its folder: `entries` (glob patterns of top-level names)
     are replaced by `--force`; `kept` ones (caches) are never removed; `resumes` names
-    the file that marks a folder the command continues on its own (eval's results)."""
+    the file that marks a folder the command continues on its own (eval's results);
+    `derived` outputs replace the command's own earlier ones without `--force`."""
 
     command: str
     entries: tuple[str, ...]
     kept: tuple[str, ...] = ()
     resumes: str | None = None
+    derived: bool = False
 
 
 RUN = Outputs("run", ("config.json", "trace.jsonl", "metrics.json", "route.png", "records",
@@ -63,7 +67,8 @@ EVAL = Outputs("eval", ("results.jsonl", "results.jsonl.torn", "configs", "episo
 EPISODES = Outputs("sim episodes", ("*.json.gz", "content"))
 RENDER = Outputs("sim render", ("panorama_*.png", "plan.png"))
 ORACLE = Outputs("sim oracle", ("start_panorama_*.png", "route.png"))
-REPORT = Outputs("report", ("tables.md", "tables.tex", "*.csv", "metrics.json", "site"))
+REPORT = Outputs("report", ("tables.md", "tables.tex", "*.csv", "metrics.json", "site"),
+                 derived=True)
 
 
 def check_output(folder: Path, outputs: Outputs, force: bool) -> None:
@@ -119,6 +124,8 @@ def _removals(folder: Path, outputs: Outputs, force: bool) -> tuple[bool, list[P
     record = _manifest(folder)
     if not present:
         return False, []
+    own = record is not None and record.get("command") == outputs.command
+    force = force or (outputs.derived and own)
     if not force and _resumable(folder, outputs, record):
         return True, []
     if not force:
