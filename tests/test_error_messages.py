@@ -104,3 +104,11 @@ def test_error_text_is_printed_as_written(tmp_path):
     name = tmp_path / ":100: [bold]x[/bold].json.gz"
     res = navprobe("sim", "oracle", "--episode", str(name), "--out", str(tmp_path / "o"))
     one_line_error(res, 2, ":100:", "[bold]x[/bold]")
+
+
+def test_an_unreachable_world_is_one_line_and_touches_no_folder(tmp_path, episode):
+    out = tmp_path / "run"
+    res = navprobe("run", "--env", "remote://127.0.0.1:9", "--episode", episode, "--out",
+                   str(out), "--quiet", "--env-timeout", "3")  # fmt: skip
+    one_line_error(res, 2, "remote://127.0.0.1:9", "cannot connect")
+    assert not out.exists()

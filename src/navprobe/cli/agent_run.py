@@ -14,6 +14,7 @@ from navprobe.agent.runner import is_error, resolved_config, run_one
 from navprobe.cli.errors import RunFailed
 from navprobe.cli.metric_tables import metrics_table
 from navprobe.core.episode import EpisodeSpec
+from navprobe.envs.base import Environment
 from navprobe.envs.factory import is_remote, make_environment
 from navprobe.reasoning.factory import ReasonerOptions, make_reasoner
 
@@ -42,12 +43,17 @@ def check_world(episode: EpisodeSpec, world: WorldOptions) -> None:
         )
 
 
-def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: AgentConfig,
-                out: Path, verbose: bool = True,
-                world: WorldOptions | None = None) -> dict:  # fmt: skip
-    """Run the agent on an episode in the `--env` world; print a summary; the metrics dict.
+def open_world(world: WorldOptions, cfg: AgentConfig) -> Environment:
+    """The `--env` world, connected now (before any output folder is touched): an
+    unreachable server or a wrong token raises here. Close it with `.close()`."""
+    return make_environment(world.env, max_actions=cfg.max_actions, timeout_s=world.env_timeout_s)
 
-    The detector's noise is seeded by `cfg.detector_seed`."""
+
+def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: AgentConfig,
+                out: Path, env: Environment, verbose: bool = True,
+                world: WorldOptions | None = None) -> dict:  # fmt: skip
+    """Run the agent on an episode in `env` (opened by `open_world(world)`); print a
+    summary; the metrics dict. The detector's noise is seeded by `cfg.detector_seed`."""
     world = world or WorldOptions()
     from navprobe.perception.factory import detector_factory
 
@@ -60,14 +66,10 @@ def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: Agen
                   f"{escape(episode.task_goal())}", highlight=False)  # fmt: skip
     if verbose:
         _progress_header()
-    env = make_environment(world.env, max_actions=cfg.max_actions, timeout_s=world.env_timeout_s)
-    try:
-        config = {**resolved_config(cfg, opts.model_dump(mode="json"), ref),
-                  "detector": _detector_config(world)}  # fmt: skip
-        metrics = _scored(env, episode, agent, out, config)
-        route = _save_route(env, episode, out)
-    finally:
-        env.close()
+    config = {**resolved_config(cfg, opts.model_dump(mode="json"), ref),
+              "detector": _detector_config(world)}  # fmt: skip
+    metrics = _scored(env, episode, agent, out, config)
+    route = _save_route(env, episode, out)
     _summary(metrics, episode.kind, out, route)
     return metrics
 

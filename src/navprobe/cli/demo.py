@@ -33,7 +33,7 @@ def demo(
     if reasoner not in ("scripted", "random"):
         raise fail(f"--reasoner must be scripted or random for the demo, got {reasoner!r}")
     from navprobe.agent.config import AgentConfig
-    from navprobe.cli.agent_run import run_episode
+    from navprobe.cli.agent_run import WorldOptions, open_world, run_episode
     from navprobe.episodes import write_objectnav_dataset, write_vln_dataset
     from navprobe.reasoning.factory import ReasonerOptions
     from navprobe.sim.episodes import iter_episodes
@@ -45,7 +45,12 @@ def demo(
             episode = next(iter_episodes(kind, 1, seed, two_floor_share=0.3))
             files += write([episode], out / "episodes" / kind, "demo")
             console.rule(f"{kind} episode ({files[-1]})")
-            run_episode(episode, f"{files[-1]}#{episode.episode_id}", opts, agent, out / kind)
+            env = open_world(WorldOptions(), agent)
+            try:
+                run_episode(episode, f"{files[-1]}#{episode.episode_id}", opts, agent,
+                            out / kind, env)  # fmt: skip
+            finally:
+                env.close()
             if report:
                 pages.append(_page(out / kind))
     _next_steps(pages, files[0], out)

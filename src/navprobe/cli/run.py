@@ -106,20 +106,25 @@ def _check(setup: rerun.RunSetup, env: str, env_timeout: float) -> None:
 def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet: bool,
           report: bool, force: bool) -> dict:  # fmt: skip
     """Load the episode, claim the folder, run, and write the page on request."""
-    from navprobe.cli.agent_run import WorldOptions, check_world, run_episode
+    from navprobe.cli.agent_run import WorldOptions, check_world, open_world, run_episode
     from navprobe.episodes import load_episode
 
     world = WorldOptions(env, env_timeout, setup.detector, setup.yolo_weights)
     with user_errors():
         spec = load_episode(setup.episode)
         check_world(spec, world)
-    with user_errors(), outputs.claimed(out, outputs.RUN, force):
-        metrics = run_episode(spec, setup.episode, setup.reasoner, setup.agent, out, not quiet,
-                              world)  # fmt: skip
-        if report:
-            from navprobe.cli.report import episode_page
+        outputs.check_output(out, outputs.RUN, force)
+        world_env = open_world(world, setup.agent)  # an unreachable world touches no folder
+    try:
+        with user_errors(), outputs.claimed(out, outputs.RUN, force):
+            metrics = run_episode(spec, setup.episode, setup.reasoner, setup.agent, out,
+                                  world_env, not quiet, world)  # fmt: skip
+            if report:
+                from navprobe.cli.report import episode_page
 
-            console.print(f"episode page: {episode_page(out)}", highlight=False)
+                console.print(f"episode page: {episode_page(out)}", highlight=False)
+    finally:
+        world_env.close()
     return metrics
 
 
