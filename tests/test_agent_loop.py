@@ -76,6 +76,33 @@ def test_a_failing_role_ends_the_episode_with_its_reason(tmp_path, vln_episode):
     assert not metrics["stopped"] and metrics["success"] == 0.0
 
 
+class BrokenWorld(BuiltinEnv):
+    """A world whose reset, or whose scoring, fails."""
+
+    def __init__(self, fail_in: str):
+        super().__init__(camera=CAM)
+        self.fail_in = fail_in
+
+    def reset(self, episode):
+        if self.fail_in == "reset":
+            raise ConnectionError("the scene did not load")
+        return super().reset(episode)
+
+    def metrics(self):
+        if self.fail_in == "metrics":
+            raise RuntimeError("no geodesic distance")
+        return super().metrics()
+
+
+@pytest.mark.parametrize("fail_in", ["reset", "metrics"])
+def test_a_world_that_fails_is_a_recorded_crash_without_metrics(tmp_path, vln_episode, fail_in):
+    metrics = run_one(BrokenWorld(fail_in), vln_episode, _agent(RandomReasoner(3), max_decisions=2),
+                      tmp_path, {})  # fmt: skip
+    assert metrics["ended_by"] == "crash" and metrics["error_kind"] == "crash"
+    assert "success" not in metrics and (tmp_path / "error.txt").is_file()
+    assert json.loads((tmp_path / "metrics.json").read_text())["ended_by"] == "crash"
+
+
 def test_the_agent_is_told_only_the_task_goal(vln_episode):
     task = task_of(vln_episode)
     assert task.goal == vln_episode.instruction and task.kind == "vln"

@@ -36,32 +36,44 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     """Play `episode` in `env` with `agent`, writing everything under `folder`.
 
     `ended_by` "error" (a model call failed) or "crash" (an exception in the agent or
-    the world) marks an episode that is an error, not a result; `error_kind` says which
-    ("model", "model_connection" or "crash"). config.json gets, at the end, what the
+    the world: its reset, a step or its metrics) marks an episode that is an error, not
+    a result; `error_kind` says which ("model", "model_connection" or "crash"); a crash's
+    traceback goes to `error.txt`. config.json gets, at the end, what the
     model requests carried in practice (`model_in_use`: structured mode, token
     parameter and limits learnt during the run), outside the hashed configuration.
     """
     folder.mkdir(parents=True, exist_ok=True)
     config = {**run_config, "config_hash": config_hash(run_config)}
     _write_json(folder / "config.json", config)
-    env.reset(episode)
+    started = False
     try:
+        env.reset(episode)
+        started = True
         outcome = agent.run(env, task_of(episode), folder)
     except Exception as exc:  # an episode's crash is recorded, not raised
-        outcome = EpisodeOutcome(ended_by="crash", error=f"{type(exc).__name__}: {exc}",
-                                 error_kind="crash")  # fmt: skip
-        (folder / "error.txt").write_text(traceback.format_exc())
+        outcome = _crashed(folder, exc)
     in_use = getattr(agent.reasoner, "in_use", None)
     if in_use is not None:
         _write_json(folder / "config.json", {**config, "model_in_use": in_use()})
+    scored = {}  # a world that never started this episode has no metrics of it
+    try:
+        scored = {**env.metrics(), "actions": env.actions_used} if started else {}
+    except Exception as exc:
+        outcome = outcome if is_error(vars(outcome)) else _crashed(folder, exc)
     metrics = {
         "episode_id": episode.episode_id, "scene_id": episode.scene_id, "kind": episode.kind,
-        **env.metrics(), "decisions": outcome.decisions, "actions": env.actions_used,
-        "stopped": outcome.stopped, "ended_by": outcome.ended_by, "error": outcome.error,
-        "error_kind": outcome.error_kind,
+        **scored, "decisions": outcome.decisions, "stopped": outcome.stopped,
+        "ended_by": outcome.ended_by, "error": outcome.error, "error_kind": outcome.error_kind,
     }  # fmt: skip
     _write_json(folder / "metrics.json", metrics)
     return metrics
+
+
+def _crashed(folder: Path, exc: Exception) -> EpisodeOutcome:
+    """The outcome of an episode that raised `exc`, its traceback written to error.txt."""
+    (folder / "error.txt").write_text(traceback.format_exc())
+    return EpisodeOutcome(ended_by="crash", error=f"{type(exc).__name__}: {exc}",
+                          error_kind="crash")  # fmt: skip
 
 
 def is_error(metrics: dict[str, Any]) -> bool:
