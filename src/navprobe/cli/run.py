@@ -70,7 +70,7 @@ def run(
     metrics = _play(setup, env, env_timeout, out, quiet, report, force)
     if config is not None:
         _say_hash(config, out)
-    _verdict(metrics)
+    _verdict(metrics, out)
 
 
 def _setup_of_flags(episode: str | None, ablation: str, index_geometry: bool, cache: str,
@@ -136,13 +136,16 @@ def _say_hash(config: Path, out: Path) -> None:
                   style="yellow" if "warning" in line else "")  # fmt: skip
 
 
-def _verdict(metrics: dict) -> None:
-    """Exit 1 for an episode that ended by error; say so when it ended early otherwise."""
+def _verdict(metrics: dict, out: Path) -> None:
+    """Exit 1 for an episode that ended by error (naming a crash's traceback file); say
+    so when it ended early otherwise."""
     from navprobe.agent.runner import is_error
 
     if is_error(metrics):
+        where = out / "error.txt"
+        note = f"; traceback in {where}" if where.is_file() else ""
         raise fail(f"the episode ended by {metrics['ended_by']}, so it is no result: "
-                   f"{metrics['error']}", 1)  # fmt: skip
+                   f"{metrics['error']}{note}", 1)  # fmt: skip
     if metrics.get("error"):
         console.print(f"episode ended by {metrics['ended_by']}: {metrics['error']}",
                       style="yellow", highlight=False, markup=False)  # fmt: skip
