@@ -32,8 +32,12 @@ def config_hash(config: dict[str, Any]) -> str:
 
 
 def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder: Path,
-            run_config: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+            run_config: dict[str, Any],
+            hashed: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """Play `episode` in `env` with `agent`, writing everything under `folder`.
+
+    config.json holds `run_config` and the hash of `hashed`, the part of it that changes
+    results (default: all of it).
 
     `ended_by` "error" (a model call failed) or "crash" (an exception in the agent or
     the world: its reset, a step or its metrics) marks an episode that is an error, not
@@ -43,7 +47,7 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     parameter and limits learnt during the run), outside the hashed configuration.
     """
     folder.mkdir(parents=True, exist_ok=True)
-    config = {**run_config, "config_hash": config_hash(run_config)}
+    config = {**run_config, "config_hash": config_hash(run_config if hashed is None else hashed)}
     _write_json(folder / "config.json", config)
     started = False
     try:

@@ -68,17 +68,19 @@ def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: Agen
         _progress_header()
     config = {**resolved_config(cfg, opts.model_dump(mode="json"), ref),
               "detector": _detector_config(world)}  # fmt: skip
-    metrics = _scored(env, episode, agent, out, config)
+    hashed = {**config, "reasoner": opts.results_settings()}  # not the endpoint or the cache
+    metrics = _scored(env, episode, agent, out, config, hashed)
     route = _save_route(env, episode, out)
     _summary(metrics, episode.kind, out, route)
     return metrics
 
 
-def _scored(env, episode: EpisodeSpec, agent: NavProbeAgent, out: Path, config: dict) -> dict:
-    """`run_one`'s metrics; RunFailed naming the first failure and OUT/error.txt when the
-    episode could not be played or scored (a world that went away, say)."""
+def _scored(env, episode: EpisodeSpec, agent: NavProbeAgent, out: Path, config: dict,
+            hashed: dict) -> dict:  # fmt: skip
+    """`run_one`'s metrics; RunFailed naming OUT/error.txt when the episode could not be
+    recorded at all."""
     try:
-        return run_one(env, episode, agent, out, config)
+        return run_one(env, episode, agent, out, config, hashed)
     except Exception as e:
         where = out / "error.txt"
         note = f"; traceback in {where}" if where.is_file() else ""
