@@ -4,6 +4,10 @@ Places reuse the 4 real views of a built-in episode's start panorama at chosen p
 with chosen detections (as the memory tests do), so that the geometry each rule
 decides by is known; one real panorama (real detections, real FSS candidates) checks
 place memory, the policy and the grounder on what the agent would really see.
+
+The graph only builds the contexts: each role is given what the agent would give it
+(the index, the twin of the current views, the BEV's twin, the retrieved records), so
+that whatever the past must show comes back through retrieval.
 """
 
 from __future__ import annotations
@@ -18,12 +22,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 
+from navprobe.agent.executive import place_marks, place_views
+from navprobe.agent.state import Place
 from navprobe.core.geometry import Pose, heading_to
 from navprobe.core.observation import Detection, MoveFrame, MoveOutcome, View
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.fss import Candidate, sample_candidates
 from navprobe.mapping.occupancy import OccupancyMap
+from navprobe.mapping.overlays import BevTwin
 from navprobe.memory.ekm import apply_operations
+from navprobe.memory.evidence import landmark_record, path_points
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import build_index
 from navprobe.memory.knowledge import EntityKnowledge
@@ -117,6 +125,26 @@ class World:
         )
         return node
 
+    def current(self, node: str):
+        """The twin of a place's views as the agent would give it (detections with their
+        refs and world points, the arriving path); no marks (the views are reused)."""
+        n = self.graph.nodes[node]
+        lms = self.graph.landmarks
+        dets = [Detection(lms[d.landmark_id].category, d.score, d.box, lms[d.landmark_id].position,
+                          d.view) for d in n.detections]  # fmt: skip
+        arrived = [e for e in self.graph.edges.values() if e.target == node]
+        path = path_points(arrived[-1]) if arrived else None
+        return place_views(self.graph, Place(node, list(self.views), dets), None, path)
+
+    def bev(self, candidates=()) -> BevTwin:
+        """The twin of the skill policy's BEV: places, landmarks, candidates."""
+        return BevTwin(
+            nodes=tuple((r, n.pose.position) for r, n in self.graph.nodes.items()),
+            landmarks=tuple((r, lm.category, lm.position)
+                            for r, lm in self.graph.landmarks.items()),
+            candidates=tuple((c.label, c.position) for c in candidates),
+        )  # fmt: skip
+
     def executive(
         self, node: str, state: TaskState | None, goal: str = ROUTE, kind="vln", **kw
     ) -> ExecutiveContext:
@@ -141,6 +169,7 @@ class World:
             workspace=kw.pop("workspace", Workspace()),
             evidence=None,
             can_retrieve=kw.pop("can_retrieve", True),
+            current=self.current(node),
             **kw,
         )
 
@@ -163,10 +192,15 @@ def route_state(text: str = ROUTE) -> TaskState:
 
 def run_rounds(w: World, node: str, state: TaskState | None, **kw):
     """Executive rounds the way the agent runs them: apply each reply's ops, serve its
-    retrieval with the real `Retriever`, give the batch to the next round."""
+    retrieval with the real `Retriever`, give the batch and the cumulative BEV of what
+    was inspected to the next round. The workspace's `records` (a test attribute) keep
+    every record retrieved, as the agent hands them to the EKM."""
     ws, retriever, evidence, replies = Workspace(), w.retriever(node), None, []
-    for rnd in range(4):
-        ctx = replace(w.executive(node, state, workspace=ws, **kw), round=rnd, evidence=evidence)
+    ws.records = []
+    for rnd in range(5):
+        inspected = ws.bev(w.graph, retriever.bev)[1] if ws.inspected else None
+        ctx = replace(w.executive(node, state, workspace=ws, **kw), round=rnd, evidence=evidence,
+                      inspected=inspected)  # fmt: skip
         reply = ok(REASONER.executive(ctx, permissive), "executive")
         replies.append(reply)
         if evidence is not None:
@@ -177,6 +211,7 @@ def run_rounds(w: World, node: str, state: TaskState | None, **kw):
         if reply.retrieval is None:
             return replies, ws
         evidence = ws.probe(retriever, reply.retrieval)
+        ws.records += evidence.facts
     raise AssertionError("the executive kept retrieving")
 
 
@@ -259,7 +294,14 @@ def test_place_memory_lists_each_views_detections_and_guesses_the_room(real):
 
 
 def _ground(action, cands, pose, graph, attempt=1):
-    ctx = GroundContext(action, cands, [], np.zeros((2, 2, 3), np.uint8), pose, graph, attempt)
+    """The grounder on the twin of its BEV (places, landmarks, candidates) only."""
+    bev = BevTwin(
+        nodes=tuple((r, n.pose.position) for r, n in graph.nodes.items()),
+        landmarks=tuple((r, lm.category, lm.position) for r, lm in graph.landmarks.items()),
+        candidates=tuple((c.label, c.position) for c in cands),
+    )  # fmt: skip
+    ctx = GroundContext(action, cands, [], np.zeros((2, 2, 3), np.uint8), pose, graph, attempt,
+                        bev_twin=bev)  # fmt: skip
     return ok(REASONER.grounder(ctx, permissive), "grounder")
 
 
@@ -324,18 +366,36 @@ def test_grounder_bearings_preference_tolerance_and_none(views):
 
 
 # -- executive: predicates, retrieval, conclusions, revision -------------------------------
-def test_pass_is_confirmed_only_with_the_landmark_near_the_visited_positions(views):
+def test_pass_is_confirmed_only_with_the_landmark_near_the_retrieved_path(views):
     for sofa_x, passed in ((1.2, True), (3.5, False)):
         w = world(views)
         w.place(0, 0)
         node = w.move(0, -4, [det("sofa", sofa_x, -2.0, view=3)])
         state = route_state()
-        replies, _ = run_rounds(w, node, state, can_retrieve=False)
+        replies, _ = run_rounds(w, node, state)
         assert state.history[0].outcome == "done" if passed else not state.history
         predicate = (state.history[0].subgoal if passed else state.agenda[0]).predicates[0]
         assert predicate.content == "sofa passed within 2.0 m of the path"
         assert predicate.status == ("confirmed" if passed else "unconfirmed")
-        assert replies[0].retrieval is None and replies[0].conclusion is None
+        # the path is not in the index: the move's trajectory is asked for first
+        assert [(i.ref, i.fields) for i in replies[0].retrieval.items] == [("e0", ["trajectory"])]
+        assert replies[0].conclusion is None
+
+
+def test_without_retrieval_the_pass_is_judged_from_the_current_views_alone(views):
+    w = world(views)
+    w.place(0, 0)
+    node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])  # 2.3 m from where it stands now
+    state = route_state()
+    replies, _ = run_rounds(w, node, state, can_retrieve=False)
+    assert not state.history and state.agenda[0].predicates[0].status == "unconfirmed"
+    assert all(r.retrieval is None for r in replies)
+    near = world(views)
+    near.place(0, 0)
+    node = near.move(0, -4, [det("sofa", 1.0, -3.5, view=3)])  # beside it now
+    state = route_state()
+    run_rounds(near, node, state, can_retrieve=False)
+    assert state.history[0].outcome == "done"
 
 
 def test_executive_verifies_by_retrieval_then_concludes_citing_the_refs(views):
@@ -344,29 +404,32 @@ def test_executive_verifies_by_retrieval_then_concludes_citing_the_refs(views):
     node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
     state = route_state()
     replies, ws = run_rounds(w, node, state)
-    first, second = replies[0], replies[1]
-    assert first.conclusion is None and [i.ref for i in first.retrieval.items] == ["landmark_0"]
-    assert first.retrieval.items[0].fields == ["rgb"]
-    assert ops_of([first]) == [("add_predicate", "unconfirmed")]  # held until verified
-    assert second.conclusion.supporting_refs == ["landmark_0"]
-    assert "landmark_0: sofa at (1.2, -2.0)" in second.conclusion.answer
-    assert ("update_predicate", "confirmed") in ops_of([second])
+    first, second, third = replies[0], replies[1], replies[2]
+    assert first.conclusion is None and [i.ref for i in first.retrieval.items] == ["e0"]
+    assert ops_of([first]) == [("add_predicate", "unconfirmed")]  # held until shown
+    assert second.conclusion.supporting_refs == ["e0"]
+    assert "e0: n0->n1 move, 4.0 m" in second.conclusion.answer
+    assert [(i.ref, i.fields) for i in second.retrieval.items] == [("landmark_0", ["rgb"])]
+    assert third.conclusion.supporting_refs == ["landmark_0"]
+    assert "landmark_0: sofa at (1.2, -2.0)" in third.conclusion.answer
+    assert ("update_predicate", "confirmed") in ops_of([third])
     assert state.history[0].subgoal.subgoal_id == "sg1" and "landmark_0" in state.history[0].result
-    assert state.agenda[0].content == "turn left" and len(ws.rounds) >= 1
+    assert state.agenda[0].content == "turn left" and len(ws.rounds) == 2
 
 
-def test_turn_predicates_read_the_heading_change_of_the_moves(views):
+def test_turn_predicates_read_the_heading_change_of_the_retrieved_moves(views):
     w = world(views)
     w.place(0, 0)
     w.move(0, -3, [det("sofa", 1.0, -1.5)])  # facing -z
     state = route_state()
-    run_rounds(w, "n1", state, can_retrieve=False)  # sofa passed; "turn left" from n1 on
+    run_rounds(w, "n1", state, can_retrieve=False)  # sofa beside n1: passed
     assert state.agenda[0].content == "turn left"
     run_rounds(w, w.move(3, -3), state, can_retrieve=False)  # a right turn: -90 deg
     assert state.agenda[0].predicates[0].status == "unconfirmed"
     replies, _ = run_rounds(w, w.move(-1, -3), state)  # facing -x: +90 deg from n1's heading
-    assert [(i.ref, i.fields) for i in replies[0].retrieval.items] == [("e2", ["trajectory"])]
-    assert replies[1].conclusion.supporting_refs == ["e2"]
+    asked = [(i.ref, i.fields) for i in replies[0].retrieval.items]
+    assert asked == [("e1", ["trajectory"]), ("e2", ["trajectory"])]
+    assert replies[1].conclusion.supporting_refs == ["e1", "e2"]
     assert "e2: n2->n3 move" in replies[1].conclusion.answer
     assert (state.history[-1].subgoal.content, state.history[-1].outcome) == ("turn left", "done")
 
@@ -376,7 +439,7 @@ def test_a_completed_pass_is_reopened_when_re_inspection_contradicts_it(views):
     w.place(0, 0)
     w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
     state = route_state()
-    run_rounds(w, "n1", state, can_retrieve=False)
+    run_rounds(w, "n1", state)
     assert state.history[0].outcome == "done"
     # Later sightings of the same sofa, each within the 1 m merge radius of its current
     # estimate, move that estimate away from the path.
@@ -387,8 +450,9 @@ def test_a_completed_pass_is_reopened_when_re_inspection_contradicts_it(views):
     node = w.move(7, -4, drift)
     assert math.dist(w.graph.landmarks["landmark_0"].position[::2], (0, -2)) > 2.5
     replies, _ = run_rounds(w, node, state)
-    assert [i.ref for i in replies[0].retrieval.items] == ["landmark_0"]  # re-inspect first
-    assert replies[1].conclusion.supporting_refs == ["landmark_0"]
+    asked = {i.ref for i in replies[0].retrieval.items}
+    assert asked == {"e0", "landmark_0"}  # the pass's path and the sofa's record, re-inspected
+    assert set(replies[1].conclusion.supporting_refs) == asked
     assert ("reopen", "") in ops_of(replies)
     reopened = state.agenda[0]
     assert (reopened.subgoal_id, reopened.attempt) == ("sg1", 2)
@@ -429,8 +493,9 @@ def test_no_task_state_works_from_the_instruction_with_no_ops(views):
     assert replies[0].retrieval is not None and replies[1].conclusion is not None
     assert replies[-1].assessment.startswith(f"[step 2/3 since {node}]")
     w.knowledge.add("e0", f"taken to pursue: {replies[-1].assessment[:160]}", node)
-    w.move(-3, -4)  # a left turn: step 2 is done next decision
-    replies, _ = run_rounds(w, "n2", None, can_retrieve=False)
+    w.move(-3, -4)  # a left turn: step 2 is done next decision, once e1 is retrieved
+    replies, _ = run_rounds(w, "n2", None)
+    assert [i.ref for i in replies[0].retrieval.items] == ["e1"]
     assert replies[-1].assessment.startswith("[step 3/3 since n2]")
 
 
@@ -482,19 +547,44 @@ def test_ekm_adds_facts_on_retrieved_refs_skips_duplicates_and_updates(views):
     node = w.move(0, -4, [det("sofa", 1.2, -2.5, view=3)])
     _, ws = run_rounds(w, node, route_state())
 
-    def consolidate() -> list:
-        ctx = EkmContext(node, "", list(ws.inspected), ws, w.knowledge, w.graph)
+    def consolidate(records) -> list:
+        known = {r: w.knowledge.items(r) for r in ws.inspected}
+        ctx = EkmContext(node, "", list(ws.inspected), ws, w.knowledge, w.graph, tuple(records),
+                         known)  # fmt: skip
         reply = ok(REASONER.ekm(ctx, permissive), "ekm")
         assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
         return reply.ops
 
-    (op,) = consolidate()
-    assert (op.op, op.ref) == ("add", "landmark_0")
-    assert op.content == "sofa seen 1.2 m right of the path near n1"
-    assert consolidate() == []  # a duplicate is not added twice
+    ops = consolidate(ws.records)
+    assert [(op.op, op.ref) for op in ops] == [("add", "e0"), ("add", "landmark_0")]
+    assert ops[0].content == ("move n0->n1: went straight on (+0 deg from n0's heading), 4.0 m, "
+                              "from (0.0, 0.0) to (0.0, -4.0)")  # fmt: skip
+    assert ops[1].content == "position (x, z) m: (1.2, -2.5)"
+    assert consolidate(ws.records) == []  # a duplicate is not added twice
     w.graph.add_place(views, w.graph.nodes[node].pose, [det("sofa", 2.0, -2.5)])  # re-estimated
-    (op,) = consolidate()
-    assert op.op == "update" and op.content.startswith("sofa seen 1.6 m right")
+    records = [landmark_record(w.graph.landmarks["landmark_0"]) if r.ref == "landmark_0" else r
+               for r in ws.records]  # fmt: skip
+    (op,) = consolidate(records)
+    assert op.op == "update" and op.content == "position (x, z) m: (1.6, -2.5)"
+
+
+def test_consolidated_facts_are_reused_from_the_index_instead_of_retrieving(views):
+    w = world(views)
+    w.place(0, 0)
+    node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
+    _, ws = run_rounds(w, node, route_state())
+    known = {r: w.knowledge.items(r) for r in ws.inspected}
+    ctx = EkmContext(node, "", list(ws.inspected), ws, w.knowledge, w.graph, tuple(ws.records),
+                     known)  # fmt: skip
+    reply = ok(REASONER.ekm(ctx, permissive), "ekm")
+    assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
+    later = w.move(0, -6)  # the sofa is out of sight now
+    state = route_state()
+    replies, _ = run_rounds(w, later, state)
+    assert state.history[0].outcome == "done" and "landmark_0" in state.history[0].result
+    asked = {i.ref for r in replies if r.retrieval for i in r.retrieval.items}
+    assert asked <= {"e1"}  # only the move the index holds nothing about
+    assert {"e0", "landmark_0"}.isdisjoint(asked)
 
 
 # -- skill policy ---------------------------------------------------------------------------
@@ -522,6 +612,9 @@ def _skill(w: World, node: str, state, goal=ROUTE, kind="vln", cands=None, **kw)
         graph=w.graph,
         occupancy=OccupancyMap(),
         anchors=kw.pop("anchors", [n for n in w.graph.nodes if n != node]),
+        current=w.current(node),
+        bev_twin=w.bev(cands),
+        places=place_marks(w.graph),
         **kw,
     )
     return ok(REASONER.skill_policy(ctx, permissive), "skill_policy")

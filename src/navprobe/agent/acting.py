@@ -95,10 +95,7 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
     for det in node.detections:
         boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
     labelled = draw_views(place.views, cands, visited, boxes)
-    lms = [(lm_id, lm.position) for lm_id, lm in mem.graph.landmarks.items()]
-    cats = {lm_id: lm.category for lm_id, lm in mem.graph.landmarks.items()}
-    bev = Bev(*draw_bev_twin(mem.occupancy, cands, {**visited, place.node_id: node.pose.position},
-                             lms, cats))  # fmt: skip
+    bev = _bev(mem, place, cands)
     places = place_marks(mem.graph)
     step.data["candidates"] = [{"label": c.label, "source": c.source,
                                 "position": c.position} for c in cands]  # fmt: skip
@@ -195,7 +192,7 @@ def label_problem(reply: GrounderReply, labels: dict[int, Candidate]) -> str | N
 def stop_candidates(mem: EpisodeMemory, place: Place) -> tuple[list[Candidate], list, Bev]:
     node = mem.graph.nodes[place.node_id]
     cands = sample_stop_candidates(mem.occupancy, place.views, node.pose)
-    return cands, draw_views(place.views, cands), Bev(*draw_bev_twin(mem.occupancy, cands))
+    return cands, draw_views(place.views, cands), _bev(mem, place, cands)
 
 
 def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | None,
@@ -219,8 +216,15 @@ def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | Non
         boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
     step.data["candidates_vertical"] = [{"label": c.label, "source": c.source,
                                          "position": c.position} for c in cands]  # fmt: skip
-    bev = Bev(*draw_bev_twin(mem.occupancy, cands))
-    return cands, draw_views(place.views, cands, None, boxes), bev
+    return cands, draw_views(place.views, cands, None, boxes), _bev(mem, place, cands)
+
+
+def _bev(mem: EpisodeMemory, place: Place, cands: Sequence[Candidate]) -> Bev:
+    """The grounder's BEV: the candidates, the visited places and the landmarks."""
+    visited = {n: p.pose.position for n, p in mem.graph.nodes.items()}
+    lms = [(lm_id, lm.position) for lm_id, lm in mem.graph.landmarks.items()]
+    cats = {lm_id: lm.category for lm_id, lm in mem.graph.landmarks.items()}
+    return Bev(*draw_bev_twin(mem.occupancy, cands, visited, lms, cats))
 
 
 def climb_stairs(env: Environment, mem: EpisodeMemory, move: StairMove,

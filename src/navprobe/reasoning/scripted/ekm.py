@@ -1,24 +1,33 @@
-"""Consolidation: reusable, entity-local facts about the refs a conclusion relied on.
+"""Consolidation: reusable, entity-local facts about the refs a conclusion relied on,
+from the records retrieved in the decision (the EKM's context shows them).
 
 Each fact has a fixed opening per entity (its key): a fact whose key the entity already
 holds with other words updates that item (a later conclusion revised it); an identical
-fact is skipped.
+fact is skipped. The facts are those the scripted executive reads back from the index
+(`known`): a landmark's position, a move's turn, length and ends, a place's room guess;
+so a later decision reuses them instead of retrieving again.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping, Sequence
 
 from navprobe.memory.ekm import AddOp, EkmOperation, UpdateOp
-from navprobe.memory.evidence import path_length
-from navprobe.memory.graph import EpisodicGraph
-from navprobe.memory.knowledge import EntityKnowledge
+from navprobe.memory.evidence import (
+    EdgeRecord,
+    LandmarkRecord,
+    NodeDetectionsRecord,
+    Record,
+    fmt_xz,
+)
+from navprobe.memory.knowledge import KnowledgeItem
 from navprobe.reasoning.contexts import EkmContext
 from navprobe.reasoning.roles import EkmReply
 from navprobe.reasoning.scripted.config import ScriptedConfig
-from navprobe.reasoning.scripted.rooms import pretty
-from navprobe.reasoning.scripted.scene import Scene
-from navprobe.reasoning.scripted.spatial import bearing_deg, side, trail, travel_yaw, turn_deg
+from navprobe.reasoning.scripted.known import POSITION_KEY, fmt_position
+from navprobe.reasoning.scripted.rooms import guess_room
+from navprobe.reasoning.scripted.spatial import side, travel_yaw, turn_deg
 
 Fact = tuple[str, str]  # (key, content)
 
@@ -33,31 +42,29 @@ def consolidate(ctx: EkmContext, cfg: ScriptedConfig) -> EkmReply:
             if ref in done or ref not in ctx.retrieved or not named:
                 continue
             done.add(ref)
-            fact = entity_fact(ctx.graph, ref, cfg)
-            op = _operation(ctx.knowledge, ref, fact) if fact else None
+            fact = entity_fact(ctx.records, ref, cfg)
+            op = _operation(ctx.known, ref, fact) if fact else None
             ops += [op] if op else []
     return EkmReply(ops=ops)
 
 
-def entity_fact(graph: EpisodicGraph, ref: str, cfg: ScriptedConfig) -> Fact | None:
-    """The reusable fact memory supports about one entity."""
-    if ref in graph.landmarks:
-        lm, walked = graph.landmarks[ref], trail(graph, next(iter(graph.nodes)))
-        d, pose = walked.nearest(lm.position)
-        b, near = bearing_deg(pose, lm.position), walked.place_near(pose)
-        key = f"{pretty(lm.category)} seen "
-        return key, f"{key}{d:.1f} m {side(b)} of the path near {near}"
-    if ref in graph.edges:
-        return _edge_fact(graph, ref, cfg)
-    if ref in graph.nodes:
-        guess = Scene(graph, ref, graph.nodes[ref].pose, cfg).room(ref)
-        return "room guess:", f"room guess: {guess.text()}"
+def entity_fact(records: Sequence[Record], ref: str, cfg: ScriptedConfig) -> Fact | None:
+    """The reusable fact the retrieved records support about one entity."""
+    mine = [r for r in records if r.ref == ref]
+    for r in mine:
+        if isinstance(r, LandmarkRecord):
+            return POSITION_KEY, fmt_position(r.position)
+        if isinstance(r, EdgeRecord):
+            return _edge_fact(r, cfg)
+    for r in mine:
+        if isinstance(r, NodeDetectionsRecord):
+            near = [d.category for d in r.detections if d.distance <= cfg.room_radius_m]
+            return "room guess:", f"room guess: {guess_room(near).text()}"
     return None
 
 
-def _edge_fact(graph: EpisodicGraph, ref: str, cfg: ScriptedConfig) -> Fact:
-    e = graph.edges[ref]
-    deg = turn_deg(graph.nodes[e.source].pose.yaw, travel_yaw(e))
+def _edge_fact(e: EdgeRecord, cfg: ScriptedConfig) -> Fact:
+    deg = turn_deg(e.start.yaw, travel_yaw((e.start, e.end)))
     tol = cfg.turn_tolerance_deg
     if e.relation != "move":
         how = f"went {e.relation.removeprefix('stairs_')} the stairs"
@@ -68,14 +75,17 @@ def _edge_fact(graph: EpisodicGraph, ref: str, cfg: ScriptedConfig) -> Fact:
     else:
         how = "turned back"
     key = f"move {e.source}->{e.target}:"
-    return key, f"{key} {how} ({deg:+.0f} deg from {e.source}'s heading), {path_length(e):.1f} m"
+    return key, (f"{key} {how} ({deg:+.0f} deg from {e.source}'s heading), {e.length:.1f} m, "
+                 f"from {fmt_xz(e.start.position)} to {fmt_xz(e.end.position)}")  # fmt: skip
 
 
-def _operation(knowledge: EntityKnowledge, ref: str, fact: Fact) -> EkmOperation | None:
+def _operation(known: Mapping[str, Sequence[KnowledgeItem]], ref: str,
+               fact: Fact) -> EkmOperation | None:  # fmt: skip
     key, content = fact
-    if knowledge.has_content(ref, content):
+    items = known.get(ref, ())
+    if any(k.content == content for k in items):
         return None
-    old = [k for k in knowledge.items(ref) if k.content.startswith(key)]
+    old = [k for k in items if k.content.startswith(key)]
     if old:
         return UpdateOp(op="update", ref=ref, knowledge_id=old[0].knowledge_id, content=content)
     return AddOp(op="add", ref=ref, content=content)

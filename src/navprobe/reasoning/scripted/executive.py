@@ -1,12 +1,12 @@
-"""Shared machinery of the scripted executive: task-state drafts, verification by
-retrieval, and conclusions read from the retrieved records."""
+"""Shared machinery of the scripted executive: what the context shows (`known_of`),
+task-state drafts, verification by retrieval, the retrieval of what a judgement needs
+and is not shown, and conclusions read from the retrieved records."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex
 from navprobe.memory.retrieval import EvidenceBatch, RetrievalItem, RetrievalRequest
 from navprobe.memory.task_state import (
@@ -24,9 +24,30 @@ from navprobe.memory.task_state import (
 from navprobe.reasoning.contexts import ExecutiveContext
 from navprobe.reasoning.roles import Conclusion, ExecutiveReply
 from navprobe.reasoning.scripted.config import ScriptedConfig
-from navprobe.reasoning.scripted.evidence import Readings
+from navprobe.reasoning.scripted.evidence import fact_texts
+from navprobe.reasoning.scripted.known import (
+    Known,
+    add_bev,
+    add_records,
+    add_views,
+    from_index,
+)
 from navprobe.reasoning.scripted.predicates import Finding
 from navprobe.reasoning.scripted.spatial import node_index
+
+
+def known_of(ctx: ExecutiveContext) -> Known:
+    """Memory as this executive round is shown it: the index (and its knowledge), the
+    current views, the cumulative BEV of what was inspected in the decision, the
+    evidence of the previous round and, in the full_graph ablation, the preload."""
+    known = from_index(ctx.index)
+    if ctx.preload is not None:
+        add_records(known, ctx.preload.facts, ctx.preload.images)
+    add_bev(known, ctx.inspected)
+    if ctx.evidence is not None:
+        add_records(known, ctx.evidence.facts, ctx.evidence.images)
+    add_views(known, ctx.current)
+    return known
 
 
 @dataclass
@@ -105,11 +126,17 @@ def judge(
     query: str,
     partial: bool = False,
     known: frozenset[str] = frozenset(),
+    needs: dict[str, tuple[str, ...]] | None = None,
 ) -> Verdict:
-    """Verify by retrieval the confirmed findings not `known` (already confirmed
-    predicates, case-folded) when all findings hold (any, with `partial`)."""
+    """Retrieve what the judgement `needs` and was not shown (then every confirmed
+    finding waits for it), else verify by retrieval the confirmed findings not `known`
+    (already confirmed predicates, case-folded) when all findings hold (any, with
+    `partial`)."""
     confirmed = [f for f in findings if f.confirmed]
     fresh = [f for f in confirmed if f.content.casefold() not in known]
+    wanted = probe.request_needs(needs or {}, fresh, query)
+    if wanted is not None:
+        return Verdict(findings, wanted, {f.content for f in fresh})
     complete = len(confirmed) == len(findings)
     request = probe.request(fresh, query) if fresh and (complete or partial) else None
     hold = {f.content for f in fresh if probe.unverified(f)} if request else set()
@@ -130,8 +157,10 @@ class Prober:
     allowed: bool
 
     @classmethod
-    def of(cls, ctx: ExecutiveContext, cfg: ScriptedConfig) -> Prober:
-        refs = set(ctx.workspace.inspected)
+    def of(cls, ctx: ExecutiveContext, cfg: ScriptedConfig, known: Known | None = None) -> Prober:
+        """`known`: refs whose facts the index already holds (consolidated) need no
+        verification by retrieval."""
+        refs = set(ctx.workspace.inspected) | (known.consolidated if known else set())
         refs |= {ref for ref, _ in ctx.evidence.items} if ctx.evidence is not None else set()
         allowed = (
             ctx.can_retrieve
@@ -145,14 +174,26 @@ class Prober:
 
     def request(self, findings: Iterable[Finding], query: str) -> RetrievalRequest | None:
         """A request for the preferred available field of every unverified probe."""
+        return self._request([p for f in findings for p in f.probes], query)
+
+    def request_needs(self, needs: dict[str, tuple[str, ...]], findings: Iterable[Finding],
+                      query: str) -> RetrievalRequest | None:  # fmt: skip
+        """A request for what a judgement needs and was not shown (with the fields that
+        would verify `findings`), None when nothing needed can be retrieved."""
+        wanted = [(ref, fields) for ref, fields in needs.items() if self._field(ref, fields)]
+        if not wanted:
+            return None
+        return self._request([*wanted, *(p for f in findings for p in f.probes)],
+                             f"{query}: records not shown yet")  # fmt: skip
+
+    def _request(self, probes, query: str) -> RetrievalRequest | None:
         if not self.allowed:
             return None
         items: dict[str, str] = {}
-        for f in findings:
-            for ref, fields in f.probes:
-                name = self._field(ref, fields)
-                if name is not None:
-                    items.setdefault(ref, name)
+        for ref, fields in probes:
+            name = self._field(ref, fields)
+            if name is not None:
+                items.setdefault(ref, name)
         if not items:
             return None
         return RetrievalRequest(
@@ -166,26 +207,24 @@ class Prober:
         return next((f for f in fields if f in entry.retrievable()), None)
 
 
-def conclusion(
-    batch: EvidenceBatch | None, readings: Readings, findings: list[Finding]
-) -> Conclusion | None:
+def conclusion(batch: EvidenceBatch | None, findings: list[Finding]) -> Conclusion | None:
     """What the retrieved records showed, and which findings they settle."""
     if batch is None:
         return None
     refs = [ref for ref, _ in batch.items]
     related = [f for f in findings if set(f.refs) & set(refs)]
-    facts = readings.texts() or [f"{', '.join(refs)} retrieved"]
+    facts = fact_texts(batch) or [f"{', '.join(refs)} retrieved"]
     answer = "; ".join([*facts, *(f.text() for f in related)])
     unknown = "; ".join(f.content for f in related if not f.confirmed) or "nothing"
     return Conclusion(answer=answer, supporting_refs=refs, unknown=unknown)
 
 
-def effective_start(state: TaskState, subgoal: Subgoal, graph: EpisodicGraph) -> str:
+def effective_start(state: TaskState, subgoal: Subgoal, known: Known) -> str:
     """Where pursuing a subgoal began: its start place, or the latest place where an
     earlier subgoal was resolved, whichever is later."""
     ends = [r.subgoal.completion_node_id for r in state.history]
-    places = [n for n in (subgoal.start_node_id, *ends) if n in graph.nodes]
-    return max(places, key=lambda n: node_index(graph, n))
+    places = [n for n in (subgoal.start_node_id, *ends) if n in known.nodes]
+    return max(places, key=lambda n: node_index(known, n))
 
 
 @dataclass
@@ -206,7 +245,6 @@ class Log:
 
 def assemble(
     ctx: ExecutiveContext,
-    readings: Readings,
     log: Log,
     ops: list[OpBase],
     done: bool,
@@ -220,7 +258,7 @@ def assemble(
     if terminal == "continue":
         lacking = [f"{f.content}: {f.detail}" for f in log.pending] + open_items or [fallback]
     return ExecutiveReply(
-        conclusion=conclusion(ctx.evidence, readings, log.findings),
+        conclusion=conclusion(ctx.evidence, log.findings),
         assessment=" | ".join(filter(None, [*log.notes, log.current])) or "agenda empty",
         task_ops=ops,
         retrieval=log.request,

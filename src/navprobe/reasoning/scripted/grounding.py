@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from navprobe.core.geometry import Pose
 from navprobe.mapping.fss import Candidate
 from navprobe.memory.evidence import ground_distance
-from navprobe.memory.graph import EpisodicGraph
 from navprobe.reasoning.roles import Backtrack, GoToWaypoint, SkillAction, Stop
 from navprobe.reasoning.scripted.config import ScriptedConfig
+from navprobe.reasoning.scripted.known import Known
 from navprobe.reasoning.scripted.rooms import pretty
 from navprobe.reasoning.scripted.spatial import Point, bearing_deg
 
@@ -58,20 +58,21 @@ def choose(
     text: str,
     candidates: Sequence[Candidate],
     pose: Pose,
-    graph: EpisodicGraph,
+    known: Known,
     cfg: ScriptedConfig,
     relaxed: bool,
 ) -> Pick:
-    """The candidate that fits the direction `text`."""
+    """The candidate that fits the direction `text` (landmarks and places: where the
+    context shows them)."""
     if not candidates:
         return Pick(None, "there are no waypoint candidates")
     low = text.lower()
     tol_m = cfg.relaxed_landmark_m if relaxed else cfg.landmark_tolerance_m
-    point = _named_point(low, graph)
+    point = _named_point(low, known)
     if point is not None:
         return _near(point[0], point[1], candidates, tol_m)
     if _FRONTIER.search(low):
-        return _frontier(candidates, graph, relaxed)
+        return _frontier(candidates, known, relaxed)
     for word, target in BEARINGS.items():
         if re.search(rf"\b{word}\b", low):
             tol = cfg.relaxed_bearing_deg if relaxed else cfg.bearing_tolerance_deg
@@ -79,18 +80,18 @@ def choose(
     return Pick(None, f"{text!r} names no landmark, place, bearing or frontier")
 
 
-def _named_point(low: str, graph: EpisodicGraph) -> tuple[Point, str] | None:
+def _named_point(low: str, known: Known) -> tuple[Point, str] | None:
     """The world point a direction names: a landmark, a place, or the stairs."""
     for ref in re.findall(r"landmark_\d+", low):
-        if ref in graph.landmarks:
-            lm = graph.landmarks[ref]
-            return lm.position, f"{ref} ({pretty(lm.category)})"
+        lm = known.landmarks.get(ref)
+        if lm is not None and lm.where is not None:
+            return lm.where, f"{ref} ({pretty(lm.category)})"
     for ref in re.findall(r"\bn\d+\b", low):
-        if ref in graph.nodes:
-            return graph.nodes[ref].pose.position, ref
-    stairs = [lm for lm in graph.landmarks.values() if lm.category == "stairs"]
+        if ref in known.nodes and known.nodes[ref].position is not None:
+            return known.nodes[ref].position, ref
+    stairs = [lm for lm in known.landmarks.values() if lm.category == "stairs" and lm.where]
     if "stairs" in low and stairs:
-        return stairs[-1].position, f"{stairs[-1].landmark_id} (stairs)"
+        return stairs[-1].where, f"{stairs[-1].landmark_id} (stairs)"
     return None
 
 
@@ -135,11 +136,11 @@ def _bearing(
     )
 
 
-def _frontier(candidates: Sequence[Candidate], graph: EpisodicGraph, relaxed: bool) -> Pick:
+def _frontier(candidates: Sequence[Candidate], known: Known, relaxed: bool) -> Pick:
     pool = [c for c in candidates if c.source == "frontier"] or (list(candidates) * relaxed)
     if not pool:
         return Pick(None, "no frontier waypoint")
-    places = [n.pose.position for n in graph.nodes.values()]
+    places = [n.position for n in known.nodes.values() if n.position is not None]
 
     def clearance(c: Candidate) -> float:
         return min((ground_distance(c.position, p) for p in places), default=c.path_length)

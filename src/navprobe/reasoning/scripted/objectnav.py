@@ -3,7 +3,10 @@
 Subgoals are created as the search goes: "explore the frontier towards ...", "inspect
 the candidate landmark_k (...)" for a doubtful detection, "stop close to landmark_k
 (...)" once verified. A candidate is verified by its retrieved sightings: at least
-`min_sightings`, or one at `min_score` or more.
+`min_sightings`, or one at `min_score` or more. Without its record, the index's count
+of kept sightings and the scores of the current views are all there is. A target seen
+earlier is known from the index (a landmark of its class); where it stands comes back
+only through retrieval (its record), or through the skill policy's BEV.
 """
 
 from __future__ import annotations
@@ -14,8 +17,7 @@ from navprobe.memory.task_state import OpBase, Subgoal, TaskState
 from navprobe.reasoning.contexts import ExecutiveContext
 from navprobe.reasoning.roles import ExecutiveReply
 from navprobe.reasoning.scripted.config import ScriptedConfig
-from navprobe.reasoning.scripted.evidence import read
-from navprobe.reasoning.scripted.executive import Draft, Log, Prober, assemble
+from navprobe.reasoning.scripted.executive import Draft, Log, Prober, assemble, known_of
 from navprobe.reasoning.scripted.instruction import target_category
 from navprobe.reasoning.scripted.predicates import Finding
 from navprobe.reasoning.scripted.rooms import TARGET_ROOMS, indicators, pretty
@@ -36,12 +38,13 @@ def kind_of(content: str) -> tuple[str | None, str | None]:
 
 def verify(scene: Scene, ref: str, target: str) -> Finding:
     """Whether a candidate's sightings (the retrieved record's, else memory's) suffice."""
-    cfg, fact = scene.config, scene.readings.landmarks.get(ref)
-    if fact is not None:
-        n, best = len(fact.sightings), fact.best_score
+    cfg, lm = scene.config, scene.known.landmarks[ref]
+    if lm.sightings is not None:
+        n, best = len(lm.sightings), max((s for _, _, s in lm.sightings), default=0.0)
     else:
-        sightings = scene.graph.landmarks[ref].sightings
-        n, best = len(sightings), max(s.score for s in sightings)
+        here = scene.known.nodes[scene.node_id].detections
+        n = max(lm.frames, 1)
+        best = max((d.score for d in here if d.landmark_id == ref), default=0.0)
     ok = n >= cfg.min_sightings or best >= cfg.min_score
     verdict = "enough" if ok else f"doubtful (< {cfg.min_sightings} and < {cfg.min_score:.2f})"
     detail = f"{scene.label(ref)}: {n} sightings, best score {best:.2f}, {verdict}"
@@ -58,21 +61,21 @@ def close_to(scene: Scene, ref: str) -> Finding:
 def lead(scene: Scene, target: str) -> str:
     """Where to search: the nearest unvisited indicator of the target's rooms."""
     wanted = indicators(TARGET_ROOMS.get(target, ()))
-    walked = scene.trail(next(iter(scene.graph.nodes)))
+    walked = scene.trail(next(iter(scene.known.nodes)), ask=False)
     for lm in sorted(
         (lm for c in wanted for lm in scene.landmarks(c)),
-        key=lambda lm: scene.distance(lm.landmark_id),
+        key=lambda lm: scene.distance(lm.landmark_id, ask=False),
     ):
-        if walked.nearest(scene.position(lm.landmark_id))[0] > scene.config.pass_radius_m:
+        d, _ = walked.nearest(scene.position(lm.landmark_id, ask=False))
+        if d > scene.config.pass_radius_m:
             return scene.label(lm.landmark_id)
     return "unexplored space"
 
 
 def objectnav_executive(ctx: ExecutiveContext, cfg: ScriptedConfig) -> ExecutiveReply:
     target = target_category(ctx.task_state.goal if ctx.task_state else ctx.goal)
-    readings = read(ctx.evidence)
-    scene = Scene(ctx.graph, ctx.node_id, ctx.pose, cfg, readings)
-    probe, log = Prober.of(ctx, cfg), Log()
+    scene = Scene(known_of(ctx), ctx.node_id, ctx.pose, cfg)
+    probe, log = Prober.of(ctx, cfg, scene.known), Log()
     ops: list[OpBase] = []
     if ctx.task_state is None:
         done = _stateless(scene, probe, target, log)
@@ -85,7 +88,7 @@ def objectnav_executive(ctx: ExecutiveContext, cfg: ScriptedConfig) -> Executive
         else:
             stopped = _pursue(draft, scene, probe, ref, target, ctx.terminal_check, log)
         ops, done = draft.ops, stopped and not draft.state.agenda
-    return assemble(ctx, readings, log, ops, done, [], f"no verified {pretty(target)} close by")
+    return assemble(ctx, log, ops, done, [], f"no verified {pretty(target)} close by")
 
 
 def _candidate(state: TaskState, scene: Scene, target: str) -> str | None:
@@ -94,12 +97,21 @@ def _candidate(state: TaskState, scene: Scene, target: str) -> str | None:
     for wanted in ("stop", "inspect"):
         for sg in state.agenda:
             name, ref = kind_of(sg.content)
-            if name == wanted and ref in scene.graph.landmarks:
+            if name == wanted and ref in scene.known.landmarks:
                 return ref
     given_up = [kind_of(r.subgoal.content) for r in state.history if r.outcome == "abandoned"]
     rejected = {ref for name, ref in given_up if name == "inspect"}
-    found = [lm.landmark_id for lm in scene.landmarks(target) if lm.landmark_id not in rejected]
+    found = [r for r in candidates(scene, target) if r not in rejected]
     return found[0] if found else None
+
+
+def candidates(scene: Scene, target: str) -> list[str]:
+    """Landmarks of the target class: those whose position is shown, nearest first, then
+    those the index names but does not place (seen earlier: their record tells where)."""
+    shown = [lm.landmark_id for lm in scene.landmarks(target)]
+    unplaced = [lm.landmark_id for lm in scene.known.landmarks.values()
+                if lm.category == target and lm.landmark_id not in shown]  # fmt: skip
+    return shown + unplaced[::-1]  # the latest seen first
 
 
 def _find(draft: Draft, name: str, ref: str | None = None) -> Subgoal | None:
@@ -122,7 +134,12 @@ def _search(draft: Draft, scene: Scene, target: str, log: Log) -> None:
 
 
 def _sighted_here(scene: Scene, ref: str) -> bool:
-    return any(d.landmark_id == ref for d in scene.graph.nodes[scene.node_id].detections)
+    return any(d.landmark_id == ref for d in scene.known.nodes[scene.node_id].detections)
+
+
+def _unplaced(scene: Scene, ref: str) -> bool:
+    """Whether the landmark's position is not shown (then its record is asked for)."""
+    return scene.position(ref, ask=False) is None
 
 
 def _pursue(
@@ -133,6 +150,7 @@ def _pursue(
     check = verify(scene, ref, target)
     inspect = _find(draft, "inspect", ref)
     fresh = _find(draft, "stop", ref) is None and (inspect is None or _sighted_here(scene, ref))
+    fresh = fresh or _unplaced(scene, ref)
     query = f"is {scene.label(ref)} really a {pretty(target)}? its sightings and scores"
     log.request = probe.request([check], query) if fresh else None
     if log.request is not None:
@@ -182,14 +200,15 @@ def _doubt(draft: Draft, scene: Scene, ref: str, check: Finding, target: str, lo
 
 def _stateless(scene: Scene, probe: Prober, target: str, log: Log) -> bool:
     """ObjectNav from perception alone; whether a verified target is close."""
-    found = scene.landmarks(target)
+    found = candidates(scene, target)
     if not found:
         log.current = SEARCH.format(where=lead(scene, target), target=pretty(target))
         return False
-    ref = found[0].landmark_id
+    ref = found[0]
     check, close = verify(scene, ref, target), close_to(scene, ref)
     query = f"is {scene.label(ref)} really a {pretty(target)}? its sightings and scores"
-    log.request = probe.request([check], query) if _sighted_here(scene, ref) else None
+    ask = _sighted_here(scene, ref) or _unplaced(scene, ref)
+    log.request = probe.request([check], query) if ask else None
     hold = {check.content} if log.request else set()
     log.judged(f"candidate {scene.label(ref)}", [check, close], hold)
     return check.confirmed and close.confirmed and log.request is None

@@ -38,6 +38,7 @@ from navprobe.reasoning.scripted.instruction import (
     route_objectives,
     target_category,
 )
+from navprobe.reasoning.scripted.known import from_shown
 from navprobe.reasoning.scripted.objectnav import kind_of, verify
 from navprobe.reasoning.scripted.predicates import assess
 from navprobe.reasoning.scripted.rooms import indicators
@@ -60,7 +61,7 @@ class Step:
 
 
 def skill_policy(ctx: SkillContext, cfg: ScriptedConfig) -> SkillReply:
-    scene = Scene(ctx.graph, ctx.node_id, ctx.pose, cfg)
+    scene = Scene(from_shown(ctx.places, ctx.bev_twin, ctx.current), ctx.node_id, ctx.pose, cfg)
     intent = _objectnav(ctx, scene) if ctx.kind == "objectnav" else _vln(ctx, scene)
     return SkillReply(action=settle(intent, ctx, scene))
 
@@ -108,19 +109,19 @@ def subgoal_id(ctx: SkillContext) -> str:
 
 
 def _fits(direction: str, ctx: SkillContext, scene: Scene) -> bool:
-    pick = choose(direction, ctx.candidates, ctx.pose, ctx.graph, scene.config, relaxed=True)
+    pick = choose(direction, ctx.candidates, ctx.pose, scene.known, scene.config, relaxed=True)
     return pick.label is not None
 
 
 def _stuck(ctx: SkillContext, scene: Scene) -> int:
     """How many moves in a row left the agent in place (0 when this place is not the
     latest, e.g. a re-assessment after a backtrack)."""
-    nodes = list(ctx.graph.nodes.values())
-    if nodes[-1].node_id != ctx.node_id:
+    nodes = [n for n in scene.known.nodes.values() if n.position is not None]
+    if not nodes or nodes[-1].node_id != ctx.node_id:
         return 0
     count = 0
     for a, b in pairwise(reversed(nodes)):
-        if ground_distance(a.pose.position, b.pose.position) >= scene.config.stuck_m:
+        if ground_distance(a.position, b.position) >= scene.config.stuck_m:
             break
         count += 1
     return count
@@ -129,8 +130,10 @@ def _stuck(ctx: SkillContext, scene: Scene) -> int:
 def _anchor(ctx: SkillContext, scene: Scene) -> str | None:
     """The latest anchor (a place a Backtrack may switch to now) at least
     `backtrack_min_m` away."""
-    for node in reversed(ctx.graph.nodes.values()):
-        far = ground_distance(node.pose.position, ctx.pose.position) >= scene.config.backtrack_min_m
+    for node in reversed(scene.known.nodes.values()):
+        if node.position is None:
+            continue
+        far = ground_distance(node.position, ctx.pose.position) >= scene.config.backtrack_min_m
         if node.node_id in ctx.anchors and far:
             return node.node_id
     return None
@@ -160,7 +163,7 @@ def approach(
 ) -> SkillAction:
     """Stop at a confirmed objective: stay when within `limit`, walk to a waypoint that
     is clearly closer to it, else approach it before stopping."""
-    if ref is None or ref not in ctx.graph.landmarks:
+    if ref is None or ref not in scene.known.landmarks:
         return Stop(type="Stop", approach="stay", reason="the stop objective is here")
     d, label = scene.distance(ref), scene.label(ref)
     if d <= limit:
@@ -222,7 +225,7 @@ def _stop_step(ctx: SkillContext, scene: Scene, step: Step) -> SkillAction:
     """Stop when the stop step is the last one and its objective is confirmed (by the
     executive's predicate, when there is a task state); else seek the objective."""
     first = assess(step.clause, scene, ctx.node_id)[0]
-    ref = next((r for r in first.refs if r in ctx.graph.landmarks), None)
+    ref = next((r for r in first.refs if r in scene.known.landmarks), None)
     held = step.subgoal is not None and not any(
         p.content.casefold() == first.content.casefold() and p.status == "confirmed"
         for p in step.subgoal.predicates
@@ -248,11 +251,11 @@ def _other_floor(ctx: SkillContext, scene: Scene, target: str) -> VerticalMove |
     target: no frontier candidate is left, or `floor_patience` places were visited on
     it. Only from the floor the episode started on (once on another floor the search
     stays there), and not right after a stair move that failed."""
-    floors = {n.floor for n in ctx.graph.nodes.values()}
+    floors = {n.floor for n in scene.known.nodes.values()}
     failed = any(not e.get("changed") for e in ctx.working_memory.data_of("stairs"))
     if not ctx.stairs_visible or ctx.stored or len(floors) > 1 or failed:
         return None
-    here = sum(n.floor == ctx.floor for n in ctx.graph.nodes.values())
+    here = sum(n.floor == ctx.floor for n in scene.known.nodes.values())
     frontier = any(c.source == "frontier" for c in ctx.candidates)
     if frontier and here < scene.config.floor_patience:
         return None
@@ -278,7 +281,7 @@ def _objectnav(ctx: SkillContext, scene: Scene) -> SkillAction:
         return _go("frontier", "search", f"looking for a {target}")
     sg = agenda[0]
     name, ref = kind_of(sg.content)
-    ref = ref if ref in ctx.graph.landmarks else None
+    ref = ref if ref in scene.known.landmarks else None
     verified = any(
         p.status == "confirmed" and p.content.startswith(f"{ref} verified") for p in sg.predicates
     )

@@ -2,15 +2,17 @@
 
 Each finding is a predicate (stable text), whether perception confirms it, the evidence
 in words, the refs it rests on, and the memory fields that would verify it by retrieval
-(per ref, in order of preference).
+(per ref, in order of preference). Geometry the context does not show (a landmark's
+position, a move's path) is not guessed: the finding is judged on what is shown and the
+look-up notes the retrieval that would show the rest (`Known.needs`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from navprobe.memory.graph import Landmark
 from navprobe.reasoning.scripted.instruction import Clause, detectable
+from navprobe.reasoning.scripted.known import KnownEdge, KnownLandmark
 from navprobe.reasoning.scripted.rooms import pretty
 from navprobe.reasoning.scripted.scene import Scene
 from navprobe.reasoning.scripted.spatial import Trail, bearing_deg, side, travel_yaw, turn_deg
@@ -70,10 +72,12 @@ def passed(name: str, clause: Clause, scene: Scene, t: Trail, verb: str) -> Find
     an ordinal; none for a negated step, after a move)."""
     r = scene.config.pass_radius_m
     content = pass_content(name, clause, verb, r)
+    places = [n.node_id for n in t.nodes]
     ranked = sorted(
-        ((t.nearest(scene.position(lm.landmark_id))[0], lm) for lm in scene.landmarks(name)),
+        ((t.nearest(scene.position(lm.landmark_id))[0], lm)
+         for lm in scene.landmarks(name, places)),
         key=lambda dl: dl[0],
-    )
+    )  # fmt: skip
     hits = [(d, lm) for d, lm in ranked if d <= r]
     if clause.negated:
         ok = bool(t.moves(scene.config.min_move_m)) and not hits
@@ -87,7 +91,7 @@ def passed(name: str, clause: Clause, scene: Scene, t: Trail, verb: str) -> Find
     return Finding(content, False, _pass_detail(scene, t, ranked, name, r), refs)
 
 
-def _where(scene: Scene, t: Trail, d: float, lm: Landmark) -> str:
+def _where(scene: Scene, t: Trail, d: float, lm: KnownLandmark) -> str:
     position = scene.position(lm.landmark_id)
     _, pose = t.nearest(position)
     b = bearing_deg(pose, position)
@@ -104,12 +108,38 @@ def _pass_detail(scene: Scene, t: Trail, ranked, name: str, r: float) -> str:
     return f"nearest {label} {d:.1f} m from the path since {t.start.node_id}, {where} {r:.1f} m"
 
 
+def heading_changes(scene: Scene, t: Trail,
+                    moves: list[KnownEdge]) -> list[tuple[KnownEdge, float | None]]:  # fmt: skip
+    """Each move's heading change from the heading at the trail's start (degrees, +
+    left): from its path when shown, else from a consolidated fact about a move out of
+    the start place; None when neither is shown."""
+    start = t.start
+    yaw = start.heading
+    if yaw is None:  # a shown move out of the start place starts with its heading
+        first = next((e for e in t.edges if e.source == start.node_id and e.path), None)
+        yaw = first.path[0].yaw if first is not None else None
+    out = []
+    for e in moves:
+        path = scene.known.path(e.edge_id)
+        if path is not None and yaw is not None:
+            out.append((e, turn_deg(yaw, travel_yaw(path))))
+        elif e.turn_deg is not None and e.source == start.node_id:
+            out.append((e, e.turn_deg))
+        else:
+            out.append((e, None))
+    return out
+
+
 def _turned(direction: str, scene: Scene, t: Trail) -> Finding:
     content, tol = f"turned {direction}", scene.config.turn_tolerance_deg
     moves = t.moves(scene.config.min_move_m)
     if not moves:
         return Finding(content, False, f"no move since {t.start.node_id}")
-    turns = [(e, turn_deg(t.start.pose.yaw, travel_yaw(e))) for e in moves]
+    changes = heading_changes(scene, t, moves)
+    turns = [(e, deg) for e, deg in changes if deg is not None]
+    if not turns:
+        refs = ", ".join(e.edge_id for e in moves)
+        return Finding(content, False, f"the headings of {refs} are not shown")
     for e, deg in turns:
         if abs((deg - TURNS[direction] + 180.0) % 360.0 - 180.0) <= tol:
             detail = f"{e.edge_id} headed {deg:+.0f} deg from the heading at {t.start.node_id}"
@@ -125,7 +155,7 @@ def _stairs(direction: str | None, scene: Scene, t: Trail) -> Finding:
         if e.relation in wanted:
             detail = f"{e.edge_id} {e.source}->{e.target} {e.relation}"
             return Finding(content, True, detail, (e.edge_id,), ((e.edge_id, STAIRS_FIELDS),))
-    here, start = scene.graph.nodes[scene.node_id].floor, t.start.floor
+    here, start = scene.known.nodes[scene.node_id].floor, t.start.floor
     change = here - start
     ok = change != 0 if direction is None else change * (1 if direction == "up" else -1) > 0
     return Finding(content, ok, f"floor {start} at {t.start.node_id}, floor {here} now")
@@ -153,9 +183,8 @@ def _out_of(clause: Clause, scene: Scene, t: Trail) -> Finding:
 
 def _straight(scene: Scene, t: Trail) -> Finding:
     tol = scene.config.turn_tolerance_deg
-    for e in t.moves(scene.config.straight_move_m):
-        deg = turn_deg(t.start.pose.yaw, travel_yaw(e))
-        if abs(deg) <= tol:
+    for e, deg in heading_changes(scene, t, t.moves(scene.config.straight_move_m)):
+        if deg is not None and abs(deg) <= tol:
             detail = f"{e.edge_id} headed {deg:+.0f} deg from the heading at {t.start.node_id}"
             return Finding("moved forward", True, detail, (e.edge_id,), ((e.edge_id, EDGE_FIELDS),))
     return Finding("moved forward", False, f"no straight move since {t.start.node_id}")
@@ -189,7 +218,7 @@ def stop_near(name: str, scene: Scene) -> list[Finding]:
     cfg = scene.config
     located = f"{pretty(name)} located within {cfg.approach_range_m:.1f} m"
     close = f"agent within {cfg.stop_near_m:.1f} m of the {pretty(name)}"
-    found = scene.landmarks(name)
+    found = scene.landmarks(name, (scene.node_id,))
     if not found:
         detail = f"no {pretty(name)} detected yet"
         return [Finding(located, False, detail), Finding(close, False, detail)]

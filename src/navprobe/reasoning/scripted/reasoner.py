@@ -37,6 +37,7 @@ from navprobe.reasoning.scripted.config import ScriptedConfig
 from navprobe.reasoning.scripted.ekm import consolidate
 from navprobe.reasoning.scripted.goal import categories, initial_agenda
 from navprobe.reasoning.scripted.grounding import aim, choose
+from navprobe.reasoning.scripted.known import from_shown
 from navprobe.reasoning.scripted.objectnav import objectnav_executive
 from navprobe.reasoning.scripted.place import place_memory
 from navprobe.reasoning.scripted.policy import skill_policy, subgoal_id
@@ -102,7 +103,8 @@ class ScriptedReasoner:
         if isinstance(ctx.action, Stop) and ctx.action.approach.strip().lower() == "stay":
             return GrounderReply(reason="stay: no waypoint is needed", view=None, label=None)
         relaxed = ctx.attempt > 1 or ctx.previous_failure is not None
-        pick = choose(aim(ctx.action), ctx.candidates, ctx.pose, ctx.graph, self.config, relaxed)
+        known = from_shown(bev=ctx.bev_twin)
+        pick = choose(aim(ctx.action), ctx.candidates, ctx.pose, known, self.config, relaxed)
         chosen = next((c for c in ctx.candidates if c.label == pick.label), None)
         view = view_of(chosen) if chosen is not None else None
         return GrounderReply(reason=pick.reason, view=view, label=pick.label)

@@ -1,68 +1,77 @@
-"""What the scripted reasoner perceives at one call: its memory graph, its pose and the
-facts of the evidence it retrieved, with landmark and room look-ups."""
+"""What the scripted reasoner perceives at one call: memory as its context shows it
+(`known.Known`), its pose, with landmark, room and trail look-ups that note what they
+would need retrieved when the geometry is not shown."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
 
 from navprobe.core.geometry import Pose
 from navprobe.memory.evidence import ground_distance
-from navprobe.memory.graph import EpisodicGraph, Landmark
 from navprobe.reasoning.scripted.config import ScriptedConfig
-from navprobe.reasoning.scripted.evidence import Readings
+from navprobe.reasoning.scripted.known import Known, KnownLandmark, Vec3
 from navprobe.reasoning.scripted.rooms import RoomGuess, guess_room, pretty
 from navprobe.reasoning.scripted.spatial import Trail, trail
-
-RECORD_ROUNDING_M = 0.1  # record positions are rounded to 0.1 m
 
 
 @dataclass(frozen=True)
 class Scene:
-    """Memory seen from the place `node_id` with the agent standing at `pose`."""
+    """Memory as shown, seen from the place `node_id` with the agent standing at `pose`."""
 
-    graph: EpisodicGraph
+    known: Known
     node_id: str
     pose: Pose
     config: ScriptedConfig
-    readings: Readings = field(default_factory=lambda: Readings({}, {}, {}))
 
-    def position(self, ref: str) -> tuple[float, float, float]:
-        """A landmark's position: the retrieved record's where it disagrees with memory by
-        more than the records' rounding, else memory's."""
-        own = self.graph.landmarks[ref].position
-        fact = self.readings.landmarks.get(ref)
-        if fact is not None and ground_distance(fact.position, own) > RECORD_ROUNDING_M:
-            return fact.position
-        return own
+    def position(self, ref: str, ask: bool = True) -> Vec3 | None:
+        """A landmark's position, None when not shown (then, with `ask`, a need)."""
+        return self.known.position(ref, ask)
 
-    def distance(self, ref: str) -> float:
-        """Ground distance from the agent to a landmark."""
-        return ground_distance(self.position(ref), self.pose.position)
+    def distance(self, ref: str, ask: bool = True) -> float:
+        """Ground distance from the agent to a landmark (inf when its position is unknown)."""
+        p = self.position(ref, ask)
+        return math.inf if p is None else ground_distance(p, self.pose.position)
 
-    def landmarks(self, category: str) -> list[Landmark]:
-        """Landmarks of a class, nearest to the agent first."""
-        found = [lm for lm in self.graph.landmarks.values() if lm.category == category]
-        return sorted(found, key=lambda lm: self.distance(lm.landmark_id))
+    def landmarks(self, category: str, ask_from: Iterable[str] = ()) -> list[KnownLandmark]:
+        """Landmarks of a class whose position is shown, nearest to the agent first; those
+        of the class detected from a place of `ask_from` whose position is not shown
+        become needs."""
+        places = set(ask_from)
+        found = [lm for lm in self.known.landmarks.values() if lm.category == category]
+        for lm in found:
+            if lm.where is None and places & set(lm.nodes):
+                self.known.need(lm.landmark_id, ("rgb",))
+        shown = [lm for lm in found if lm.where is not None]
+        return sorted(shown, key=lambda lm: self.distance(lm.landmark_id, ask=False))
 
     def label(self, ref: str) -> str:
         """`landmark_3 (sofa)`."""
-        return f"{ref} ({pretty(self.graph.landmarks[ref].category)})"
+        lm = self.known.landmarks.get(ref)
+        return f"{ref} ({pretty(lm.category)})" if lm is not None else ref
 
-    def room(self, node_id: str | None = None) -> RoomGuess:
-        """The room the indicators detected at a place (default: this one) suggest."""
+    def room(self, node_id: str | None = None, ask: bool = True) -> RoomGuess:
+        """The room the indicators detected at a place (default: this one) suggest: those
+        within `room_radius_m` where their positions are shown, else (and then, with
+        `ask`, a need for the place's landmarks) every class tied to the place."""
         node_id = node_id or self.node_id
-        node, radius = self.graph.nodes[node_id], self.config.room_radius_m
-        if node_id in self.readings.node_detections:
-            seen = [c for c, d in self.readings.node_detections[node_id] if d <= radius]
-        else:
-            lms = [self.graph.landmarks[d.landmark_id] for d in node.detections]
-            seen = [
-                lm.category
-                for lm in lms
-                if ground_distance(lm.position, node.pose.position) <= radius
-            ]
-        return guess_room(seen)
+        node, radius = self.known.nodes[node_id], self.config.room_radius_m
+        if node.detections and node.position is not None:
+            seen = []
+            for d in node.detections:
+                p = self.known.position(d.landmark_id, ask=False)
+                lm = self.known.landmarks[d.landmark_id]
+                if p is not None and ground_distance(p, node.position) <= radius:
+                    seen.append(lm.category)
+            return guess_room(seen)
+        if ask and node.landmarks:
+            self.known.need(node_id, ("landmarks",))
+        tied = [self.known.landmarks[r].category for r in node.landmarks
+                if r in self.known.landmarks]  # fmt: skip
+        return guess_room(tied)
 
-    def trail(self, start: str, end: str | None = None) -> Trail:
+    def trail(self, start: str, end: str | None = None, ask: bool = True) -> Trail:
         """The agent's trail from place `start`; up to where it stands now unless `end`."""
-        return trail(self.graph, start, end, () if end is not None else (self.pose,))
+        extra = () if end is not None else (self.pose,)
+        return trail(self.known, start, end, extra, ask)

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import re
 
-from navprobe.memory.knowledge import EntityKnowledge
+from navprobe.memory.index import MemoryIndex
 from navprobe.memory.task_state import HistoryRecord, OpBase, Subgoal, TaskState
 from navprobe.reasoning.contexts import ExecutiveContext
 from navprobe.reasoning.roles import ExecutiveReply
 from navprobe.reasoning.scripted.config import ScriptedConfig
-from navprobe.reasoning.scripted.evidence import read
 from navprobe.reasoning.scripted.executive import (
     Draft,
     Log,
@@ -27,6 +26,7 @@ from navprobe.reasoning.scripted.executive import (
     confirmed_predicates,
     effective_start,
     judge,
+    known_of,
 )
 from navprobe.reasoning.scripted.instruction import (
     Clause,
@@ -34,7 +34,7 @@ from navprobe.reasoning.scripted.instruction import (
     parse_clause,
     route_objectives,
 )
-from navprobe.reasoning.scripted.predicates import Finding, assess, pass_content
+from navprobe.reasoning.scripted.predicates import EDGE_FIELDS, Finding, assess, pass_content
 from navprobe.reasoning.scripted.scene import Scene
 
 STEP = re.compile(r"\[step (\d+)/\d+ since (n\d+)\]")
@@ -42,9 +42,8 @@ _LANDMARK = re.compile(r"landmark_\d+")
 
 
 def vln_executive(ctx: ExecutiveContext, cfg: ScriptedConfig) -> ExecutiveReply:
-    readings = read(ctx.evidence)
-    scene = Scene(ctx.graph, ctx.node_id, ctx.pose, cfg, readings)
-    probe, log = Prober.of(ctx, cfg), Log()
+    scene = Scene(known_of(ctx), ctx.node_id, ctx.pose, cfg)
+    probe, log = Prober.of(ctx, cfg, scene.known), Log()
     ops: list[OpBase] = []
     rest: list[Subgoal] = []
     if ctx.task_state is None:
@@ -55,7 +54,7 @@ def vln_executive(ctx: ExecutiveContext, cfg: ScriptedConfig) -> ExecutiveReply:
         if log.request is None:
             _advance(draft, scene, probe, ctx.terminal_check, log)
         ops, rest, done = draft.ops, draft.state.agenda[1:], not draft.state.agenda
-    return assemble(ctx, readings, log, ops, done, _active(rest), "the route is not complete")
+    return assemble(ctx, log, ops, done, _active(rest), "the route is not complete")
 
 
 def outcome(clause: Clause, v: Verdict, terminal: bool, places: int, cfg: ScriptedConfig) -> str:
@@ -73,10 +72,12 @@ def _advance(draft: Draft, scene: Scene, probe: Prober, terminal: bool, log: Log
     """Work down the agenda while steps are confirmed (or given up)."""
     while draft.state.agenda:
         sg = draft.state.agenda[0]
-        clause, start = parse_clause(sg.content), effective_start(draft.state, sg, scene.graph)
+        clause, start = parse_clause(sg.content), effective_start(draft.state, sg, scene.known)
         query = f"verify {sg.subgoal_id} '{sg.content}'"
+        scene.known.needs.clear()
         findings, known = assess(clause, scene, start), confirmed_predicates(sg)
-        v = judge(findings, probe, query, partial=clause.action == "stop", known=known)
+        v = judge(findings, probe, query, partial=clause.action == "stop", known=known,
+                  needs=scene.known.needs)  # fmt: skip
         log.judged(f"{sg.subgoal_id} '{sg.content}'", v.findings, v.hold)
         draft.sync(sg.subgoal_id, v.findings, v.hold)
         places = scene.trail(start).places
@@ -98,10 +99,17 @@ def _advance(draft: Draft, scene: Scene, probe: Prober, terminal: bool, log: Log
 def _revisit(draft: Draft, scene: Scene, probe: Prober, log: Log) -> None:
     """Reopen (after re-inspecting it) the latest completed pass that memory now refutes."""
     for record in _recent_done(draft.state, scene.config):
-        finding = _refuted(record, scene)
+        finding, needs = _refuted(record, scene)
+        sg_id = record.subgoal.subgoal_id
+        if finding is None and needs:
+            query = f"re-inspect the evidence of {sg_id} '{record.subgoal.content}'"
+            request = probe.request_needs(needs, [], query)
+            if request is not None:
+                log.current = f"re-examining {sg_id}: its landmark is seen again"
+                log.request = request
+                return
         if finding is None:
             continue
-        sg_id = record.subgoal.subgoal_id
         log.findings.append(finding)
         log.current = f"re-examining {sg_id} '{record.subgoal.content}': {finding.text()}"
         log.request = probe.request(
@@ -128,38 +136,51 @@ def _recent_done(state: TaskState, cfg: ScriptedConfig) -> list[HistoryRecord]:
     ][: cfg.history_checked]
 
 
-def _refuted(record: HistoryRecord, scene: Scene) -> Finding | None:
-    """A finding against a completed pass: its cited landmark is now off the path."""
+def _refuted(record: HistoryRecord, scene: Scene) -> tuple[Finding | None, dict]:
+    """A finding against a completed pass: its cited landmark is now off the path. A
+    cited landmark seen again in the current views (its estimate may have moved) with
+    the pass's path or its mean position not shown gives the needs that would show them."""
     s, (start, end) = record.subgoal, record.span
     clause = parse_clause(s.content)
-    if clause.action not in ("pass", "go") or clause.negated or end not in scene.graph.nodes:
-        return None
+    if clause.action not in ("pass", "go") or clause.negated or end not in scene.known.nodes:
+        return None, {}
     r, verb = scene.config.pass_radius_m, "passed" if clause.action == "pass" else "reached"
-    t = scene.trail(start, end)
+    t = scene.trail(start, end, ask=False)
+    here = {d.landmark_id for d in scene.known.nodes[scene.node_id].detections}
     for ref in _LANDMARK.findall(record.result):
-        lm = scene.graph.landmarks.get(ref)
+        lm = scene.known.landmarks.get(ref)
         if lm is None or lm.category not in detectable(clause):
             continue
-        d, _ = t.nearest(scene.position(ref))
+        position = lm.position
+        if (position is None or not t.complete) and ref in here:
+            needs = {e.edge_id: EDGE_FIELDS for e in t.edges if e.path is None}
+            needs |= {ref: ("rgb",)} if position is None else {}
+            return None, needs
+        if position is None or not t.complete:
+            continue
+        d, _ = t.nearest(position)
         if d > r + scene.config.reopen_margin_m:
             detail = (
                 f"{scene.label(ref)} now {d:.1f} m from the path of {s.subgoal_id} "
                 f"({start}->{end}), beyond {r:.1f} m"
             )
             content = pass_content(lm.category, clause, verb, r)
-            return Finding(content, False, detail, (ref,), ((ref, ("rgb",)),))
-    return None
+            return Finding(content, False, detail, (ref,), ((ref, ("rgb",)),)), {}
+    return None, {}
 
 
 def _stateless(ctx: ExecutiveContext, scene: Scene, probe: Prober, log: Log) -> bool:
     """Route progress without a task state, tagged `[step k/N since n<i>]` first in the
     notes; whether the route is complete."""
     clauses = [parse_clause(t) for t in route_objectives(ctx.goal)]
-    k, start = progress(ctx.knowledge, scene)
+    k, start = progress(ctx.index, scene)
     while k < len(clauses):
         clause = clauses[k]
         query = f"verify step {k + 1} '{clause.text}'"
-        v = judge(assess(clause, scene, start), probe, query, partial=clause.action == "stop")
+        scene.known.needs.clear()
+        findings = assess(clause, scene, start)
+        v = judge(findings, probe, query, partial=clause.action == "stop",
+                  needs=scene.known.needs)  # fmt: skip
         log.judged(f"step {k + 1} '{clause.text}'", v.findings, v.hold)
         step = outcome(clause, v, ctx.terminal_check, scene.trail(start).places, scene.config)
         if step == "probe":
@@ -173,15 +194,16 @@ def _stateless(ctx: ExecutiveContext, scene: Scene, probe: Prober, log: Log) -> 
     return done
 
 
-def progress(knowledge: EntityKnowledge, scene: Scene) -> tuple[int, str]:
+def progress(index: MemoryIndex, scene: Scene) -> tuple[int, str]:
     """The route step (0-based) and its start place, read from the latest move whose
-    knowledge quotes a tagged assessment (the agent notes why each move was taken)."""
-    for edge in reversed(scene.graph.edges):
-        for item in reversed(knowledge.items(edge)):
+    knowledge (as the index shows it) quotes a tagged assessment."""
+    for edge in reversed(scene.known.edges):
+        entry = index.entries.get(edge)
+        for item in reversed(entry.knowledge if entry is not None else ()):
             m = STEP.search(item.content)
-            if m and m[2] in scene.graph.nodes:
+            if m and m[2] in scene.known.nodes:
                 return int(m[1]) - 1, m[2]
-    return 0, next(iter(scene.graph.nodes))
+    return 0, next(iter(scene.known.nodes))
 
 
 def _active(subgoals: list[Subgoal]) -> list[str]:
