@@ -150,6 +150,26 @@ def forbidden(value: Any, path: str = "ctx", seen: set[int] | None = None) -> It
             yield from forbidden(v, f"{path}.{k}", seen)
 
 
+@pytest.mark.parametrize("which", ["scripted", "openai", "random"])
+def test_no_context_holds_a_graph_knowledge_store_map_or_record_store(which, request):
+    contexts = request.getfixturevalue(f"{which}_contexts")
+    assert len({r for r, _ in contexts}) >= 5  # every role was called (the walk saw them)
+    found = [(role, p) for role, ctx in contexts for p in forbidden(ctx)]
+    assert found == []
+
+
+def test_no_context_type_declares_a_field_for_them():
+    import navprobe.reasoning.contexts as contexts
+
+    names = ("EpisodicGraph", "EntityKnowledge", "OccupancyMap", "RecordStore")
+    mine = [c for c in vars(contexts).values() if getattr(c, "__module__", "") == contexts.__name__]
+    declared = [c for c in mine if isinstance(c, type) and dataclasses.is_dataclass(c)]
+    assert len(declared) >= 9
+    for cls in declared:
+        for f in dataclasses.fields(cls):
+            assert not any(n in str(f.type) for n in names), f"{cls.__name__}.{f.name}"
+
+
 def test_the_walk_finds_a_graph_planted_deep_in_a_context(scripted_contexts):
     ctx = next(c for r, c in scripted_contexts if r == "skill_policy")
     graph = EpisodicGraph(RecordStore())

@@ -28,7 +28,7 @@ from navprobe.core.observation import Detection, View
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.fss import Candidate, sample_candidates
 from navprobe.mapping.occupancy import OccupancyMap
-from navprobe.mapping.overlays import draw_bev, draw_views
+from navprobe.mapping.overlays import draw_bev_twin, draw_views
 from navprobe.memory.ekm import ekm_context
 from navprobe.memory.graph import DIRECTIONS, EpisodicGraph
 from navprobe.memory.index import MemoryIndex, build_index
@@ -154,10 +154,9 @@ def executive_ctx(scene: Scene, **changes) -> ExecutiveContext:
     ctx = ExecutiveContext(
         goal=INSTRUCTION, kind="vln", decision=1, round=0, node_id=scene.node,
         pose=scene.pose, floor=0, views=scene.rgb, detections=scene.detections,
-        task_state=TaskState.for_vln(INSTRUCTION, CLAUSES, "n0"), index=scene.index,
-        index_text=scene.index.text(), graph=scene.graph, knowledge=scene.knowledge,
-        occupancy=scene.occupancy, workspace=Workspace(), evidence=None, can_retrieve=True,
-        current=scene.current(),
+        current=scene.current(), task_state=TaskState.for_vln(INSTRUCTION, CLAUSES, "n0"),
+        index=scene.index, index_text=scene.index.text(), workspace=Workspace(), evidence=None,
+        can_retrieve=True,
     )  # fmt: skip
     return replace(ctx, **changes)
 
@@ -276,7 +275,7 @@ def test_ekm_is_text_only_with_the_consolidation_record(server, reasoner, scene)
     record = ekm_context(workspace, scene.knowledge)
     op = {"op": "add", "ref": "n0", "content": "a desk stands by the window"}
     server.script(reply({"ops": [op]}))
-    ctx = EkmContext(scene.node, record, ["n0"], workspace, scene.knowledge, scene.graph)
+    ctx = EkmContext(scene.node, record, ["n0"], workspace)
     result = reasoner.ekm(ctx, check=lambda _r: None)
     assert result.ok and result.reply == EkmReply.model_validate({"ops": [op]})
     user = text(server.requests[0])
@@ -344,8 +343,7 @@ def test_full_graph_preloads_every_field_and_no_task_state_keeps_nothing(server,
     full = Retriever(scene.graph, scene.index, scene.occupancy).full_graph()
     preloaded = [im.image for im in full.images]
     ctx = executive_ctx(
-        scene, task_state=None, index_text=full.text,
-        preloaded_images=preloaded, can_retrieve=False, preload=full,
+        scene, task_state=None, index_text=full.text, can_retrieve=False, preload=full,
     )  # fmt: skip
     server.script(reply(QUIET))
     assert reasoner.executive(ctx, check=lambda _r: None).ok
@@ -358,14 +356,14 @@ def test_full_graph_preloads_every_field_and_no_task_state_keeps_nothing(server,
 
 def test_skill_policy_sees_labelled_views_bev_and_the_executive_output(server, reasoner, scene):
     views = draw_views(scene.views, [], scene.visited())
-    bev = draw_bev(scene.occupancy, scene.candidates, scene.visited())
+    bev, twin = draw_bev_twin(scene.occupancy, scene.candidates, scene.visited())
     conclusion = Conclusion(answer="the desk was passed", supporting_refs=["e0"], unknown="")
     state = TaskState.for_vln(INSTRUCTION, CLAUSES, "n0")
     ctx = SkillContext(
         goal=INSTRUCTION, kind="vln", decision=1, node_id=scene.node, pose=scene.pose,
         floor=0, task_state=state, assessment="Leave the bedroom.", conclusions=[conclusion],
-        views=views, bev=bev, candidates=scene.candidates, detections=scene.detections,
-        graph=scene.graph, occupancy=scene.occupancy, current=scene.current(scene.visited()),
+        views=views, current=scene.current(scene.visited()), bev=bev, bev_twin=twin,
+        candidates=scene.candidates, detections=scene.detections,
         places=place_marks(scene.graph),
     )  # fmt: skip
     server.script(reply({"action": GO}))
@@ -383,9 +381,9 @@ def test_skill_policy_sees_labelled_views_bev_and_the_executive_output(server, r
 
 def test_grounder_lists_candidates_per_view_and_parses_a_label_or_none(server, reasoner, scene):
     views = draw_views(scene.views, scene.candidates)
-    bev = draw_bev(scene.occupancy, scene.candidates)
+    bev, twin = draw_bev_twin(scene.occupancy, scene.candidates)
     action = GoToWaypoint(**GO)
-    ctx = GroundContext(action, scene.candidates, views, bev, scene.pose, scene.graph, 2,
+    ctx = GroundContext(action, scene.candidates, views, bev, twin, scene.pose, 2,
                         previous_failure="label 7 is behind a wall")  # fmt: skip
     server.script(reply({"reason": "the door", "view": "front", "label": 1}),
                   reply({"reason": "x", "view": None, "label": None}))  # fmt: skip

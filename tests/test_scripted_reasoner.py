@@ -160,16 +160,13 @@ class World:
             floor=self.graph.nodes[node].floor,
             views=[v.rgb for v in self.views],
             detections=[],
+            current=self.current(node),
             task_state=state,
             index=index,
             index_text=index.text(),
-            graph=self.graph,
-            knowledge=self.knowledge,
-            occupancy=OccupancyMap(),
             workspace=kw.pop("workspace", Workspace()),
             evidence=None,
             can_retrieve=kw.pop("can_retrieve", True),
-            current=self.current(node),
             **kw,
         )
 
@@ -300,8 +297,7 @@ def _ground(action, cands, pose, graph, attempt=1):
         landmarks=tuple((r, lm.category, lm.position) for r, lm in graph.landmarks.items()),
         candidates=tuple((c.label, c.position) for c in cands),
     )  # fmt: skip
-    ctx = GroundContext(action, cands, [], np.zeros((2, 2, 3), np.uint8), pose, graph, attempt,
-                        bev_twin=bev)  # fmt: skip
+    ctx = GroundContext(action, cands, [], np.zeros((2, 2, 3), np.uint8), bev, pose, attempt)
     return ok(REASONER.grounder(ctx, permissive), "grounder")
 
 
@@ -549,8 +545,7 @@ def test_ekm_adds_facts_on_retrieved_refs_skips_duplicates_and_updates(views):
 
     def consolidate(records) -> list:
         known = {r: w.knowledge.items(r) for r in ws.inspected}
-        ctx = EkmContext(node, "", list(ws.inspected), ws, w.knowledge, w.graph, tuple(records),
-                         known)  # fmt: skip
+        ctx = EkmContext(node, "", list(ws.inspected), ws, tuple(records), known)
         reply = ok(REASONER.ekm(ctx, permissive), "ekm")
         assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
         return reply.ops
@@ -574,8 +569,7 @@ def test_consolidated_facts_are_reused_from_the_index_instead_of_retrieving(view
     node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
     _, ws = run_rounds(w, node, route_state())
     known = {r: w.knowledge.items(r) for r in ws.inspected}
-    ctx = EkmContext(node, "", list(ws.inspected), ws, w.knowledge, w.graph, tuple(ws.records),
-                     known)  # fmt: skip
+    ctx = EkmContext(node, "", list(ws.inspected), ws, tuple(ws.records), known)
     reply = ok(REASONER.ekm(ctx, permissive), "ekm")
     assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
     later = w.move(0, -6)  # the sofa is out of sight now
@@ -606,15 +600,13 @@ def _skill(w: World, node: str, state, goal=ROUTE, kind="vln", cands=None, **kw)
         assessment=kw.pop("assessment", ""),
         conclusions=[],
         views=[],
+        current=w.current(node),
         bev=np.zeros((2, 2, 3)),
+        bev_twin=w.bev(cands),
         candidates=cands,
         detections=[],
-        graph=w.graph,
-        occupancy=OccupancyMap(),
-        anchors=kw.pop("anchors", [n for n in w.graph.nodes if n != node]),
-        current=w.current(node),
-        bev_twin=w.bev(cands),
         places=place_marks(w.graph),
+        anchors=kw.pop("anchors", [n for n in w.graph.nodes if n != node]),
         **kw,
     )
     return ok(REASONER.skill_policy(ctx, permissive), "skill_policy")

@@ -53,7 +53,7 @@ def consolidate(mem: EpisodeMemory, node_id: str, reasoner: Reasoner, step: Step
     if records:
         text += "\nretrieved records:\n" + "\n".join(r.text() for r in records)
     known = {ref: mem.knowledge.items(ref) for ref in retrieved}
-    ctx = EkmContext(node_id, text, retrieved, ws, mem.knowledge, mem.graph, records, known)
+    ctx = EkmContext(node_id, text, retrieved, ws, records, known)
 
     def check(reply: EkmReply) -> str | None:
         trial = mem.knowledge.copy()
@@ -104,10 +104,9 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
         goal=mem.goal, kind=mem.kind, decision=decision, node_id=place.node_id, pose=node.pose,
         floor=node.floor, task_state=mem.task_state, assessment=assessment,
         conclusions=list(conclusions), views=draw_views(place.views, [], visited, boxes),
-        bev=bev.image, candidates=cands, detections=place.detections, graph=mem.graph,
-        occupancy=mem.occupancy, stairs_visible=stairs, working_memory=wm, stored=stored,
-        anchors=list(anchors), current=place_views(mem.graph, place, visited), bev_twin=bev.twin,
-        places=places,
+        current=place_views(mem.graph, place, visited), bev=bev.image, bev_twin=bev.twin,
+        candidates=cands, detections=place.detections, places=places, stairs_visible=stairs,
+        working_memory=wm, stored=stored, anchors=list(anchors),
     )  # fmt: skip
     result = step.calls(reasoner.skill_policy(ctx, _skill_check(mem, anchors)))
     return SkillChoice(result.reply, cands, labelled, bev, result.error)
@@ -150,9 +149,9 @@ def ground(mem: EpisodeMemory, place: Place, action, candidates: list[Candidate]
     labels = {c.label: c for c in candidates}
     failure = None
     for attempt in range(1, cfg.grounding_attempts + 1):
-        ctx = GroundContext(action, candidates, labelled, bev.image, mem.occupancy.pose,
-                            mem.graph, attempt, failure, wm, place.node_id if stored else None,
-                            bev.twin)  # fmt: skip
+        ctx = GroundContext(action, candidates, labelled, bev.image, bev.twin,
+                            mem.occupancy.pose, attempt, failure, wm,
+                            place.node_id if stored else None)  # fmt: skip
 
         def check(reply: GrounderReply) -> str | None:
             return label_problem(reply, labels)

@@ -117,9 +117,10 @@ def context_size(ctx: ExecutiveContext) -> dict[str, int]:
     state = ctx.task_state.render() if ctx.task_state is not None else ""
     evidence = ctx.evidence.images if ctx.evidence is not None else ()
     bev = 1 if ctx.inspected_bev is not None else 0
+    preloaded = len(ctx.preload.images) if ctx.preload is not None else 0
     return {
         "chars": len(ctx.index_text) + len(ctx.workspace.text()) + len(state),
-        "images": len(ctx.views) + len(evidence) + bev + len(ctx.preloaded_images),
+        "images": len(ctx.views) + len(evidence) + bev + preloaded,
     }
 
 
@@ -140,14 +141,11 @@ def _context(mem, place, views, twin: PlaceViews, decision, rnd, index: MemoryIn
     return ExecutiveContext(
         goal=mem.goal, kind=mem.kind, decision=decision, round=rnd, node_id=place.node_id,
         pose=pose, floor=mem.graph.nodes[place.node_id].floor,
-        views=views, detections=place.detections,
-        task_state=mem.task_state, index=index, index_text=text, graph=mem.graph,
-        knowledge=mem.knowledge, occupancy=mem.occupancy, workspace=workspace,
+        views=views, detections=place.detections, current=twin,
+        task_state=mem.task_state, index=index, index_text=text, workspace=workspace,
         evidence=evidence, can_retrieve=can, terminal_check=terminal is not None,
-        preloaded_images=[im.image for im in preload.images] if preload is not None else [],
         working_memory=wm, stop_objective=terminal.objective if terminal else None,
-        approach_frames=frames, current=twin, inspected_bev=bev, inspected=drawn,
-        preload=preload,
+        approach_frames=frames, inspected_bev=bev, inspected=drawn, preload=preload,
     )  # fmt: skip
 
 

@@ -35,12 +35,10 @@ import numpy as np
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import Detection
 from navprobe.mapping.fss import Candidate
-from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.overlays import BevTwin
 from navprobe.memory.evidence import Record
-from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex
-from navprobe.memory.knowledge import EntityKnowledge, KnowledgeItem
+from navprobe.memory.knowledge import KnowledgeItem
 from navprobe.memory.retrieval import EvidenceBatch, FullGraphContext, Workspace
 from navprobe.memory.task_state import TaskState
 from navprobe.memory.working_memory import WorkingMemory
@@ -134,21 +132,17 @@ class ExecutiveContext:
     floor: int
     views: list[np.ndarray]
     detections: list[Detection]
+    current: PlaceViews  # the twin of `views`
     task_state: TaskState | None
     index: MemoryIndex
     index_text: str
-    graph: EpisodicGraph
-    knowledge: EntityKnowledge
-    occupancy: OccupancyMap
     workspace: Workspace
     evidence: EvidenceBatch | None
     can_retrieve: bool
     terminal_check: bool = False
-    preloaded_images: list[np.ndarray] = field(default_factory=list)  # full_graph ablation
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stop_objective: str | None = None
     approach_frames: list[np.ndarray] = field(default_factory=list)
-    current: PlaceViews | None = None
     inspected_bev: np.ndarray | None = None  # the workspace's cumulative BEV, once inspected
     inspected: BevTwin | None = None  # what it draws
     preload: FullGraphContext | None = None  # full_graph: its text, images and records
@@ -156,16 +150,16 @@ class ExecutiveContext:
 
 @dataclass
 class EkmContext:
-    """Consolidation after a decision with retrieval: text only."""
+    """Consolidation after a decision with retrieval: text only. Beside it, the refs it
+    may change, the workspace its rounds are rendered from, the records retrieved in the
+    decision and the knowledge items of the retrieved refs (all rendered in `text`)."""
 
     node_id: str
     text: str
     retrieved: list[str]
     workspace: Workspace
-    knowledge: EntityKnowledge
-    graph: EpisodicGraph
-    records: tuple[Record, ...] = ()  # the records retrieved in the decision (in `text`)
-    known: dict[str, tuple[KnowledgeItem, ...]] = field(default_factory=dict)  # as shown
+    records: tuple[Record, ...] = ()
+    known: dict[str, tuple[KnowledgeItem, ...]] = field(default_factory=dict)
 
 
 @dataclass
@@ -187,18 +181,16 @@ class SkillContext:
     assessment: str
     conclusions: list[Conclusion]
     views: list[np.ndarray]  # with visited nodes and landmark boxes drawn
+    current: PlaceViews  # their twin
     bev: np.ndarray
+    bev_twin: BevTwin  # what the BEV draws
     candidates: list[Candidate]
     detections: list[Detection]
-    graph: EpisodicGraph
-    occupancy: OccupancyMap
+    places: tuple[PlaceMark, ...]  # the visited-places list
     stairs_visible: bool = False
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stored: bool = False
     anchors: list[str] = field(default_factory=list)
-    current: PlaceViews | None = None
-    bev_twin: BevTwin | None = None
-    places: tuple[PlaceMark, ...] = ()  # the visited-places list
 
 
 @dataclass
@@ -213,10 +205,9 @@ class GroundContext:
     candidates: list[Candidate]
     views: list[np.ndarray]  # with numbered candidate circles
     bev: np.ndarray
+    bev_twin: BevTwin  # what the BEV draws
     pose: Pose
-    graph: EpisodicGraph
     attempt: int
     previous_failure: str | None = None
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stored_at: str | None = None
-    bev_twin: BevTwin | None = None
