@@ -88,6 +88,7 @@ class KnownEdge:
     path: tuple[Pose, ...] | None = None
     length: float | None = None
     turn_deg: float | None = None
+    start_yaw: float | None = None  # the source's heading, from the move's record
 
 
 @dataclass
@@ -184,9 +185,13 @@ def _read_fact(k: Known, ref: str, content: str) -> None:
         k.consolidated.add(ref)
         edge = k.edges[ref]
         edge.turn_deg, edge.length = float(m[3]), float(m[4])
+        ends = []
         for node, x, z in ((m[1], m[5], m[6]), (m[2], m[7], m[8])):
+            ends.append((float(x), 0.0, float(z)))
             if node in k.nodes and k.nodes[node].position is None:
-                k.nodes[node].position = (float(x), 0.0, float(z))
+                k.nodes[node].position = ends[-1]
+        if ground_distance(*ends) >= 0.3:  # the source's heading: travel minus the turn
+            edge.start_yaw = heading_to(ends[0], ends[1]) - math.radians(edge.turn_deg)
 
 
 def add_views(k: Known, views: PlaceViews) -> None:
@@ -253,7 +258,7 @@ def add_records(k: Known, records: Iterable[Record], images: Iterable[EvidenceIm
                 lm.position = d.position
         elif isinstance(r, EdgeRecord):
             edge = k.edges.setdefault(r.ref, KnownEdge(r.ref, r.source, r.target, r.relation))
-            edge.length = r.length
+            edge.length, edge.start_yaw = r.length, r.start.yaw
             for ref, pose in ((r.source, r.start), (r.target, None)):
                 node = k.nodes.setdefault(ref, KnownNode(ref))
                 if pose is not None and node.heading is None:

@@ -72,10 +72,9 @@ def passed(name: str, clause: Clause, scene: Scene, t: Trail, verb: str) -> Find
     an ordinal; none for a negated step, after a move)."""
     r = scene.config.pass_radius_m
     content = pass_content(name, clause, verb, r)
-    places = [n.node_id for n in t.nodes]
     ranked = sorted(
         ((t.nearest(scene.position(lm.landmark_id))[0], lm)
-         for lm in scene.landmarks(name, places)),
+         for lm in scene.landmarks(name, ask=True)),
         key=lambda dl: dl[0],
     )  # fmt: skip
     hits = [(d, lm) for d, lm in ranked if d <= r]
@@ -116,8 +115,8 @@ def heading_changes(scene: Scene, t: Trail,
     start = t.start
     yaw = start.heading
     if yaw is None:  # a shown move out of the start place starts with its heading
-        first = next((e for e in t.edges if e.source == start.node_id and e.path), None)
-        yaw = first.path[0].yaw if first is not None else None
+        out = [e.start_yaw for e in t.edges if e.source == start.node_id]
+        yaw = next((y for y in out if y is not None), None)
     out = []
     for e in moves:
         path = scene.known.path(e.edge_id)
@@ -218,7 +217,7 @@ def stop_near(name: str, scene: Scene) -> list[Finding]:
     cfg = scene.config
     located = f"{pretty(name)} located within {cfg.approach_range_m:.1f} m"
     close = f"agent within {cfg.stop_near_m:.1f} m of the {pretty(name)}"
-    found = scene.landmarks(name, (scene.node_id,))
+    found = scene.landmarks(name)
     if not found:
         detail = f"no {pretty(name)} detected yet"
         return [Finding(located, False, detail), Finding(close, False, detail)]

@@ -5,7 +5,6 @@ would need retrieved when the geometry is not shown."""
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 from navprobe.core.geometry import Pose
@@ -14,6 +13,8 @@ from navprobe.reasoning.scripted.config import ScriptedConfig
 from navprobe.reasoning.scripted.known import Known, KnownLandmark, Vec3
 from navprobe.reasoning.scripted.rooms import RoomGuess, guess_room, pretty
 from navprobe.reasoning.scripted.spatial import Trail, trail
+
+ASKED = 3  # landmarks of a class whose records one judgement asks for at most
 
 
 @dataclass(frozen=True)
@@ -34,15 +35,13 @@ class Scene:
         p = self.position(ref, ask)
         return math.inf if p is None else ground_distance(p, self.pose.position)
 
-    def landmarks(self, category: str, ask_from: Iterable[str] = ()) -> list[KnownLandmark]:
-        """Landmarks of a class whose position is shown, nearest to the agent first; those
-        of the class detected from a place of `ask_from` whose position is not shown
-        become needs."""
-        places = set(ask_from)
+    def landmarks(self, category: str, ask: bool = False) -> list[KnownLandmark]:
+        """Landmarks of a class whose position is shown, nearest to the agent first; with
+        `ask`, those whose position is not shown become needs (the `ASKED` latest)."""
         found = [lm for lm in self.known.landmarks.values() if lm.category == category]
-        for lm in found:
-            if lm.where is None and places & set(lm.nodes):
-                self.known.need(lm.landmark_id, ("rgb",))
+        unplaced = [lm for lm in found if lm.where is None]
+        for lm in unplaced[-ASKED:] if ask else ():
+            self.known.need(lm.landmark_id, ("rgb",))
         shown = [lm for lm in found if lm.where is not None]
         return sorted(shown, key=lambda lm: self.distance(lm.landmark_id, ask=False))
 
