@@ -2,7 +2,9 @@
 
 An honest, rule-based baseline for running and testing the whole agent offline (it
 exercises retrieval, task-state revision and consolidation for real); it makes no
-claim about what a vision-language model would do.
+claim about what a vision-language model would do. It reads only the structured twins
+of what each context renders (reasoning/contexts.py, docs/contexts.md): what the past
+must show and the context does not, it retrieves.
 """
 
 from __future__ import annotations
