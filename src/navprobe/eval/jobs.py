@@ -21,7 +21,7 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.runner import is_error
 from navprobe.core.camera import CameraConfig
 from navprobe.core.episode import EpisodeSpec
-from navprobe.core.trace_file import read_trace
+from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.episodes.formats import episode_key, scene_name
 from navprobe.eval.costs import ModelPrice, trace_costs
 from navprobe.eval.env_slots import claim, split_env_spec
@@ -167,4 +167,5 @@ def _play(job: EpisodeJob, folder: Path) -> tuple[dict[str, Any], dict[str, Any]
             reasoner.close()
     for key in ("episode_id", "scene_id", "kind"):  # already in the row's identity
         metrics.pop(key, None)
-    return metrics, trace_costs(read_trace(folder), s.prices)
+    started = (folder / TRACE_FILE).is_file()  # no trace: the world failed before decision 0
+    return metrics, trace_costs(read_trace(folder) if started else [], s.prices)
