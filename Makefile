@@ -28,10 +28,10 @@ demo: $(STAMP)
 	$(BIN)/navprobe demo --force
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow" -x
+	$(BIN)/python -m pytest -n auto -m "not slow" -x
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_render.py

@@ -108,7 +108,7 @@ def test_run_with_report_writes_the_episode_page(tmp_path):
     assert res.returncode == 0, res.stderr
     episode = tmp_path / "eps" / "val" / "val.json.gz"
     res = navprobe("run", "--episode", str(episode), "--out", str(tmp_path / "run"), "--quiet",
-                   "--report")  # fmt: skip
+                   "--max-decisions", "3", "--report")  # fmt: skip
     assert res.returncode == 0, res.stderr
     page = tmp_path / "run" / "report" / "site" / "index.html"
     assert f"episode page: {page}" in res.stdout.replace("\n", "")

@@ -18,6 +18,10 @@ from cli_checks import one_line_error
 NAVPROBE = Path(sys.executable).with_name("navprobe")
 SMALL_EVAL = ["--dataset", "builtin:vln:4", "--runs", "1", "--max-decisions", "3",
               "--resolution", "320x180"]  # fmt: skip
+SHORT = [
+    "--max-decisions",
+    "3",
+]  # what these tests check needs a few decisions, not a whole episode
 
 
 def navprobe(*args: str) -> subprocess.CompletedProcess:
@@ -67,7 +71,7 @@ def test_a_second_eval_on_one_folder_is_refused_while_the_first_runs_every_episo
 @pytest.mark.slow
 def test_run_refuses_a_used_folder_and_force_replaces_only_what_navprobe_wrote(tmp_path, episode):
     out = tmp_path / "run"
-    assert navprobe("run", "--episode", episode, "--out", str(out), "--quiet",
+    assert navprobe("run", "--episode", episode, "--out", str(out), "--quiet", *SHORT,
                     "--report").returncode == 0  # fmt: skip
     (out / "notes.txt").write_text("mine")
     stale = out / "records" / "stale-from-the-first-run.bin"
@@ -76,7 +80,8 @@ def test_run_refuses_a_used_folder_and_force_replaces_only_what_navprobe_wrote(t
     refused = navprobe("run", "--episode", episode, "--out", str(out), "--quiet")
     one_line_error(refused, 2, str(out), "not empty", "--force")
     assert (out / "trace.jsonl").read_bytes() == trace and stale.exists()
-    forced = navprobe("run", "--episode", episode, "--out", str(out), "--quiet", "--force")
+    forced = navprobe("run", "--episode", episode, "--out", str(out), "--quiet", *SHORT,
+                      "--force")  # fmt: skip
     assert forced.returncode == 0, forced.stderr
     assert (out / "notes.txt").read_text() == "mine"
     assert not stale.exists() and not (out / "report").exists()  # no old page, no old image
@@ -113,7 +118,8 @@ def test_sim_commands_refuse_a_used_folder_and_keep_other_splits(tmp_path, episo
 @pytest.mark.slow
 def test_eval_resumes_its_own_folder_but_refuses_another_commands(tmp_path, episode):
     run_out = tmp_path / "run"
-    assert navprobe("run", "--episode", episode, "--out", str(run_out), "--quiet").returncode == 0
+    assert navprobe("run", "--episode", episode, "--out", str(run_out), "--quiet",
+                    *SHORT).returncode == 0  # fmt: skip
     one_line_error(navprobe("eval", *SMALL_EVAL, "--out", str(run_out)), 2, "no eval to resume")
     assert not (run_out / "results.jsonl").exists()
 

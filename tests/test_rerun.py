@@ -41,6 +41,7 @@ def episode(tmp_path_factory) -> str:
 @pytest.mark.slow
 def test_run_config_reruns_with_the_same_configuration_hash(tmp_path, episode):
     first = navprobe("run", "--episode", episode, "--ablation", "no_ekm", "--seed", "5",
+                     "--max-decisions", "3",
                      "--out", str(tmp_path / "first"), "--quiet")  # fmt: skip
     assert first.returncode == 0, first.stderr
     written = tmp_path / "first" / "config.json"
@@ -52,13 +53,16 @@ def test_run_config_reruns_with_the_same_configuration_hash(tmp_path, episode):
     assert f"configuration {before['config_hash']}, as written in {written}" in again.stdout
     assert (after["agent"]["ablation"], after["reasoner"]["seed"]) == ("no_ekm", 5)
     elsewhere = navprobe("run", "--episode", episode, "--ablation", "no_ekm", "--seed", "5",
+                         "--max-decisions", "3",
                          "--cache-path", str(tmp_path / "other.sqlite"), "--out",
                          str(tmp_path / "third"), "--quiet")  # fmt: skip
     assert elsewhere.returncode == 0, elsewhere.stderr
     third = json.loads((tmp_path / "third" / "config.json").read_text())
     assert third["reasoner"]["cache_path"] != before["reasoner"]["cache_path"]
     assert third["config_hash"] == before["config_hash"]  # the cache does not change results
-    for flag in (["--seed", "2"], ["--episode", episode], ["--ablation", "full"]):
+    assert after["agent"]["max_decisions"] == 3
+    for flag in (["--seed", "2"], ["--episode", episode], ["--ablation", "full"],
+                 ["--max-decisions", "5"]):  # fmt: skip
         one_line_error(navprobe("run", "--config", str(written), *flag, "--out",
                                 str(tmp_path / "refused")), flag[0], "--config")  # fmt: skip
     assert not (tmp_path / "refused").exists()

@@ -39,6 +39,7 @@ def run(
     structured: str = mo.STRUCTURED,
     ablation: str = typer.Option("full", help=ABLATION_HELP),
     index_geometry: bool = INDEX_GEOMETRY,
+    max_decisions: int = typer.Option(40, help="decision budget of the episode"),
     cache: str = typer.Option("off", help="model cache: off | readwrite | replay"),
     cache_path: Path = typer.Option(None, help="SQLite cache file (default OUT/cache.sqlite)"),
     out: Path = typer.Option(Path("runs/run"), help="episode folder"),
@@ -63,7 +64,8 @@ def run(
             overrides = mo.overrides_of(model, base_url, api_key_env, reasoning_effort,
                                         max_tokens, model_timeout, image_detail, token_param,
                                         structured)  # fmt: skip
-            setup = _setup_of_flags(episode, ablation, index_geometry, cache, cache_path, out,
+            agent = {"index_geometry": index_geometry, "max_decisions": max_decisions}
+            setup = _setup_of_flags(episode, ablation, agent, cache, cache_path, out,
                                     seed, detector, yolo_weights, reasoner, model_config,
                                     overrides)  # fmt: skip
         _check(setup, env, env_timeout)
@@ -73,11 +75,12 @@ def run(
     _verdict(metrics, out)
 
 
-def _setup_of_flags(episode: str | None, ablation: str, index_geometry: bool, cache: str,
+def _setup_of_flags(episode: str | None, ablation: str, agent: dict, cache: str,
                     cache_path: Path | None, out: Path, seed: int, detector: str,
                     yolo_weights: Path | None, reasoner: str, model_config: str | None,
                     overrides: mo.ModelOverrides) -> rerun.RunSetup:  # fmt: skip
-    """The run the flags describe; ValueError (one line) for a bad flag."""
+    """The run the flags describe (`agent`: AgentConfig fields set by flags); ValueError
+    (one line) for a bad flag."""
     from navprobe.agent.config import ABLATIONS, AgentConfig
     from navprobe.reasoning.factory import ReasonerOptions
 
@@ -90,8 +93,10 @@ def _setup_of_flags(episode: str | None, ablation: str, index_geometry: bool, ca
     backend = mo.resolve_backend(reasoner, model_config, overrides)
     opts = ReasonerOptions(name=reasoner, backend=backend, cache_mode=cache,
                            cache_path=cache_path or out / "cache.sqlite", seed=seed)  # fmt: skip
-    agent = AgentConfig(ablation=ablation, detector_seed=seed, index_geometry=index_geometry)
-    return rerun.RunSetup(episode, agent, opts, detector, yolo_weights)
+    if agent["max_decisions"] < 1:
+        raise ValueError(f"--max-decisions must be >= 1, got {agent['max_decisions']}")
+    config = AgentConfig(ablation=ablation, detector_seed=seed, **agent)
+    return rerun.RunSetup(episode, config, opts, detector, yolo_weights)
 
 
 def _check(setup: rerun.RunSetup, env: str, env_timeout: float) -> None:
