@@ -18,10 +18,10 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
 from navprobe.core.camera import CameraConfig
+from navprobe.core.observation import DIRECTIONS
 from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.memory.evidence import ground_distance
-from navprobe.memory.graph import DIRECTIONS
 from navprobe.perception.detector import SensorDetector
 from navprobe.reasoning.backend import OpenAIBackend
 from navprobe.reasoning.config import BackendConfig, RoleConfig

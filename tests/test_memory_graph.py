@@ -21,10 +21,10 @@ import pytest
 import navprobe.memory
 from navprobe.core.camera import CameraConfig
 from navprobe.core.geometry import Pose
-from navprobe.core.observation import Detection, MoveFrame, MoveOutcome, View
+from navprobe.core.observation import DIRECTIONS, Detection, MoveFrame, MoveOutcome, View
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.memory.evidence import key_frames
-from navprobe.memory.graph import DIRECTIONS, EpisodicGraph
+from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import build_index
 from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore

@@ -24,13 +24,13 @@ from navprobe.agent.executive import place_marks, place_views
 from navprobe.agent.state import Place
 from navprobe.core.camera import CameraConfig
 from navprobe.core.geometry import Pose
-from navprobe.core.observation import Detection, View
+from navprobe.core.observation import DIRECTIONS, Detection, View
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.fss import Candidate, sample_candidates
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.overlays import draw_bev_twin, draw_views
 from navprobe.memory.ekm import ekm_context
-from navprobe.memory.graph import DIRECTIONS, EpisodicGraph
+from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex, build_index
 from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore

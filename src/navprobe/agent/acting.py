@@ -20,11 +20,11 @@ from navprobe.agent.executive import place_marks, place_views
 from navprobe.agent.stairs import StairMove, StairRegion, climb, merged
 from navprobe.agent.state import EpisodeMemory, Place, StepRecord
 from navprobe.agent.trace import pose_row
+from navprobe.core.observation import DIRECTIONS
 from navprobe.envs.base import Environment
 from navprobe.mapping.fss import Candidate, sample_candidates, sample_stop_candidates
 from navprobe.mapping.overlays import BevTwin, draw_bev_twin, draw_views
 from navprobe.memory.ekm import apply_operations, ekm_context
-from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import EkmContext, GroundContext, SkillContext
 from navprobe.reasoning.reasoner import Reasoner

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from navprobe.core.observation import DIRECTIONS
 from navprobe.drawing.frames import (
     depth_colour_bar,
     depth_to_rgb,
@@ -15,7 +16,6 @@ from navprobe.drawing.frames import (
     save_png,
     tile,
 )
-from navprobe.perception.panorama import VIEW_NAMES
 from navprobe.sim.plan_image import PlanPainter
 
 
@@ -32,7 +32,7 @@ def save_panorama(sim, out: Path, stem: str) -> list[Path]:
     }
     paths = []
     for kind, images in sheets.items():
-        views = [labelled(im, f"{VIEW_NAMES[k]} {90 * k} deg") for k, im in enumerate(images)]
+        views = [labelled(im, f"{DIRECTIONS[k]} {90 * k} deg") for k, im in enumerate(images)]
         sheet = tile(views, cols=2)
         if kind == "depth":
             sheet = np.vstack([sheet, depth_colour_bar(sheet.shape[1], camera.min_depth,

@@ -12,6 +12,8 @@ import numpy as np
 
 from navprobe.core.geometry import Pose
 
+DIRECTIONS = ("front", "left", "back", "right")  # panorama views at yaw +0/90/180/270 deg
+
 
 @dataclass(frozen=True, eq=False)
 class View:

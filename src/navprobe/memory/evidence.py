@@ -23,6 +23,7 @@ import numpy as np
 
 from navprobe.core.camera import project
 from navprobe.core.geometry import Pose, wrap_angle
+from navprobe.core.observation import DIRECTIONS
 from navprobe.drawing.frames import tile
 from navprobe.drawing.marks import (
     caption,
@@ -33,7 +34,7 @@ from navprobe.drawing.marks import (
     polyline,
 )
 from navprobe.mapping.overlays import BevEdge, BevTwin
-from navprobe.memory.graph import DIRECTIONS, EpisodicGraph, Landmark, PlaceNode, TransitionEdge
+from navprobe.memory.graph import EpisodicGraph, Landmark, PlaceNode, TransitionEdge
 from navprobe.memory.records import RecordStore
 
 PATH_COLOR = (255, 40, 200)

@@ -15,10 +15,9 @@ from typing import Literal
 import numpy as np
 
 from navprobe.core.geometry import Pose
-from navprobe.core.observation import Detection, MoveOutcome, View
+from navprobe.core.observation import DIRECTIONS, Detection, MoveOutcome, View
 from navprobe.memory.records import RecordStore
 
-DIRECTIONS = ("front", "left", "back", "right")  # panorama views at 0/90/180/270 deg
 RELATIONS = ("move", "stairs_up", "stairs_down")
 Relation = Literal["move", "stairs_up", "stairs_down"]
 EntityKind = Literal["node", "edge", "landmark"]

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from itertools import groupby
 
 from navprobe.core.geometry import heading_to, wrap_angle
+from navprobe.core.observation import DIRECTIONS
 from navprobe.memory.evidence import (
     best_path_view,
     fmt_deg,
@@ -32,7 +33,6 @@ from navprobe.memory.evidence import (
     path_points,
 )
 from navprobe.memory.graph import (
-    DIRECTIONS,
     EntityKind,
     EpisodicGraph,
     Landmark,

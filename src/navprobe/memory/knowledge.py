@@ -15,7 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from navprobe.memory.graph import DIRECTIONS, EpisodicGraph
+from navprobe.core.observation import DIRECTIONS
+from navprobe.memory.graph import EpisodicGraph
 
 
 class KnowledgeItem(BaseModel):

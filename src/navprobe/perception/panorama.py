@@ -15,8 +15,6 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import View
 from navprobe.envs.base import Environment
 
-VIEW_NAMES = ("front", "left", "back", "right")
-
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Panorama:

@@ -17,11 +17,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from navprobe.core.geometry import Pose
-from navprobe.core.observation import Detection
+from navprobe.core.observation import DIRECTIONS, Detection
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.overlays import BEV_LONG_SIDE_MAX_PX
 from navprobe.memory.evidence import fmt_deg, fmt_xz, ground_distance
-from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.task_state import TaskState
 from navprobe.reasoning.backend import OpenAIBackend
 from navprobe.reasoning.contexts import (

@@ -11,9 +11,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
+from navprobe.core.observation import DIRECTIONS
 from navprobe.mapping.fss import Candidate
 from navprobe.memory.ekm import EkmOperation
-from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.retrieval import RetrievalRequest
 from navprobe.memory.task_state import Op
 

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from navprobe.core.observation import Detection
-from navprobe.memory.graph import DIRECTIONS
+from navprobe.core.observation import DIRECTIONS, Detection
 from navprobe.reasoning.contexts import PlaceContext
 from navprobe.reasoning.roles import PlaceMemoryReply
 from navprobe.reasoning.scripted.rooms import guess_room, pretty

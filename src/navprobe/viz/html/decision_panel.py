@@ -6,7 +6,7 @@ from collections import Counter
 from collections.abc import Mapping
 from typing import Any
 
-from navprobe.memory.graph import DIRECTIONS
+from navprobe.core.observation import DIRECTIONS
 from navprobe.viz.html.agenda import agenda_diff
 from navprobe.viz.html.episode_data import Decision
 from navprobe.viz.html.episode_pictures import EpisodePictures

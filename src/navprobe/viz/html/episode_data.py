@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from navprobe.core.geometry import Pose
+from navprobe.core.observation import DIRECTIONS
 from navprobe.core.trace_file import TRACE_FILE, read_trace
-from navprobe.memory.graph import DIRECTIONS
 from navprobe.memory.records import RecordStore
 
 Step = dict[str, Any]

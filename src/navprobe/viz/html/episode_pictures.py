@@ -15,8 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navprobe.core.observation import DIRECTIONS
 from navprobe.mapping.occupancy import UNEXPLORED
-from navprobe.memory.graph import DIRECTIONS
 from navprobe.viz.html.episode_data import Decision, Episode
 from navprobe.viz.html.map_replay import MapReplay
 from navprobe.viz.html.video import DECISION_S, MOVE_S, EpisodeVideo, compose
