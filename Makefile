@@ -1,7 +1,7 @@
 # Quick start: `make demo` runs a demo episode on the built-in simulator, `make test`
 # runs the test suite. Both create .venv and install the package on first use (a few
 # minutes). `make test-fast` is the inner loop: the suite without its slowest end-to-end
-# tests (marked `slow`), stopping at the first failure.
+# tests (marked `slow`), stopping at the first failure. Both use every core (pytest-xdist).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
