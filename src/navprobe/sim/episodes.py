@@ -242,16 +242,22 @@ def view_points(house: House, sim: Simulator, obj: PlacedObject, spacing: float 
     return [p for p, ok in zip(out, seen, strict=True) if ok]
 
 
+def object_goals(house: House, sim: Simulator, category: str) -> list[ObjectGoal]:
+    """Every object of `category` in `house` that has view points, as ObjectNav goals."""
+    out = []
+    for obj in (o for o in house.objects if o.category == category):
+        vps = view_points(house, sim, obj)
+        if vps:
+            out.append(ObjectGoal(object_id=obj.instance_id, object_category=category,
+                                  position=obj.center, view_points=tuple(vps)))  # fmt: skip
+    return out
+
+
 def objectnav_episode(house: House, sim: Simulator, rng: np.random.Generator, episode_id: int,
                       tries: int = 40) -> EpisodeSpec | None:  # fmt: skip
     """One ObjectNav episode in `house`, or None if none was found."""
     category = str(rng.choice(OBJECTNAV_TARGETS))
-    goals = []
-    for obj in (o for o in house.objects if o.category == category):
-        vps = view_points(house, sim, obj)
-        if vps:
-            goals.append(ObjectGoal(object_id=obj.instance_id, object_category=category,
-                                    position=obj.center, view_points=tuple(vps)))  # fmt: skip
+    goals = object_goals(house, sim, category)
     if not goals:
         return None
     field = sim.geodesics.field_to_any([vp for g in goals for vp in g.view_points])

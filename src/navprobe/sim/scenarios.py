@@ -33,7 +33,7 @@ from functools import lru_cache
 import numpy as np
 
 from navprobe.core.camera import CameraConfig, camera_to_world
-from navprobe.core.episode import EpisodeSpec, ObjectGoal
+from navprobe.core.episode import EpisodeSpec
 from navprobe.core.geometry import heading_to, quat_to_yaw, wrap_angle, yaw_to_quat
 from navprobe.sim.episodes import (
     LANDMARKS,
@@ -46,7 +46,7 @@ from navprobe.sim.episodes import (
     _sparse,
     _turn_events,
     follow,
-    view_points,
+    object_goals,
 )
 from navprobe.sim.furnish import OBJECTNAV_TARGETS, PlacedObject
 from navprobe.sim.house import House, HouseSpec, doors_of, generate_house
@@ -457,16 +457,6 @@ def first_heading(sim: Simulator, start, goal_points) -> float:
     return heading_to(np.asarray(start), np.asarray(sim.pose.position))
 
 
-def _goals(house: House, sim: Simulator, category: str) -> list[ObjectGoal]:
-    out = []
-    for obj in (o for o in house.objects if o.category == category):
-        vps = view_points(house, sim, obj)
-        if vps:
-            out.append(ObjectGoal(object_id=obj.instance_id, object_category=category,
-                                  position=obj.center, view_points=tuple(vps)))  # fmt: skip
-    return out
-
-
 def seen_early_scenario(name: str = "seen_early") -> EpisodeSpec:
     p = PARAMS[name]
     assert isinstance(p, SearchParams)
@@ -477,7 +467,7 @@ def seen_early_episode(p: SearchParams, name: str = "seen_early") -> EpisodeSpec
     house, sim = house_and_sim(p.house_seed, "objectnav")
     x, z = p.start_xz
     start = np.array([x, sim.grid.surface_y(x, z, 0), z])
-    goals = _goals(house, sim, p.category)
+    goals = object_goals(house, sim, p.category)
     d = sim.geodesics.field_to_any([vp for g in goals for vp in g.view_points]).at(start)
     (goal,) = goals
     return EpisodeSpec(
@@ -504,7 +494,7 @@ def search_seen_early(
         for obj in house.objects:
             if obj.category not in OBJECTNAV_TARGETS or not _unique(house, obj):
                 continue
-            goals = _goals(house, sim, obj.category)
+            goals = object_goals(house, sim, obj.category)
             if not goals:
                 continue
             for found in _seen_early_starts(house, sim, obj, goals, per_house):
