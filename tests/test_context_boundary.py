@@ -42,8 +42,8 @@ from navprobe.reasoning.openai_reasoner import (
     OpenAIReasoner,
     _candidate,
     _detections,
+    _inspected,
     _landmark_detections,
-    _visited,
 )
 from navprobe.reasoning.random_policy import RandomReasoner
 from navprobe.reasoning.roles import ROLES
@@ -213,20 +213,16 @@ def coverage_problems(role: str, ctx: Any) -> list[str]:
             problems += [f"preloaded {f.ref}" for f in ctx.preload.facts
                          if not _has(ctx.preload.text, f.ref)]  # fmt: skip
     elif isinstance(ctx, SkillContext):
-        visited = _visited(ctx.places, ctx.node_id, ctx.pose, ctx.stored)
-        for r, _ in ctx.bev_twin.nodes:
-            if not _has(visited, r):
-                problems.append(f"BEV node {r}")
         shown = _detections(ctx.detections)
         for o in ctx.current.objects:
             if f"{o.category} {o.score:.2f}" not in shown:
                 problems.append(f"detection {o.ref}")
-        drawn = {label for label, _ in ctx.bev_twin.candidates}
-        problems += [f"candidate {c.label}" for c in ctx.candidates if c.label not in drawn]
-        cats = {o.ref: o.category for o in ctx.current.objects}
-        for r, category, _ in ctx.bev_twin.landmarks:
-            if r in cats and cats[r] != category:
-                problems.append(f"BEV landmark {r} drawn as {category}")
+        if (ctx.bev is None) != (ctx.bev_twin is None) or (ctx.bev is None) != (not ctx.inspected):
+            problems.append("a BEV without its twin, or one without retrieval")
+        if ctx.bev_twin is not None:  # the cumulative BEV of what was inspected, listed
+            listed = _inspected(ctx.inspected)
+            problems += [f"BEV {r}" for r in ctx.bev_twin.refs() if not _has(listed, r)]
+            problems += ["BEV candidates"] if ctx.bev_twin.candidates else []
     elif isinstance(ctx, GroundContext):
         listed = "\n".join(_candidate(c) for c in ctx.candidates)
         drawn = {label for label, _ in ctx.bev_twin.candidates}
@@ -278,3 +274,34 @@ def test_the_coverage_check_sees_what_is_held_but_not_rendered(scripted_contexts
     assert "inspected BEV n99" in coverage_problems(
         "executive", dataclasses.replace(ctx, inspected=inspected)
     )
+
+
+def test_skill_and_grounder_bevs_draw_only_what_the_decision_inspected(scripted_contexts):
+    """NAVPROBE_SPEC section 6: the skill policy sees the cumulative BEV of what the
+    decision's executive inspected, and no BEV when it inspected nothing; the grounder's
+    BEV adds only the candidates, the planning place and the landmarks in its views."""
+    inspected: set[str] = set()
+    ends: set[str] = set()
+    skill, counts = None, {"with BEV": 0, "without": 0}
+    for role, ctx in scripted_contexts:
+        if role == "executive":
+            whole = ctx.preload is not None  # full_graph: everything is shown
+            inspected = set(ctx.index.entries) if whole else set(ctx.workspace.inspected)
+            edges = [ctx.index.entries[r] for r in inspected if r in ctx.index.entries]
+            ends = {n for e in edges if e.kind == "edge" for n in (e.source, e.target)}
+        elif role == "skill_policy":
+            skill = ctx
+            if not inspected:
+                assert ctx.bev is None and ctx.bev_twin is None and ctx.inspected == []
+                counts["without"] += 1
+                continue
+            drawn = set(ctx.bev_twin.refs())
+            assert inspected <= drawn and drawn - inspected <= ends | inspected, (drawn, inspected)
+            counts["with BEV"] += 1
+        elif role == "grounder" and skill is not None:
+            here = {o.ref for o in skill.current.objects}
+            nodes = {r for r, _ in ctx.bev_twin.nodes}
+            lms = {r for r, _, _ in ctx.bev_twin.landmarks}
+            assert nodes <= inspected | ends | {skill.node_id}, (nodes, inspected)
+            assert lms <= inspected | here, (lms, inspected, here)
+    assert counts["with BEV"] and counts["without"], counts

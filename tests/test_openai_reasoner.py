@@ -354,29 +354,48 @@ def test_full_graph_preloads_every_field_and_no_task_state_keeps_nothing(server,
     assert "Task state:\nnot kept" in user
 
 
-def test_skill_policy_sees_labelled_views_bev_and_the_executive_output(server, reasoner, scene):
+def _skill_ctx(scene, **kw) -> SkillContext:
     views = draw_views(scene.views, [], scene.visited())
-    bev, twin = draw_bev_twin(scene.occupancy, scene.candidates, scene.visited())
     conclusion = Conclusion(answer="the desk was passed", supporting_refs=["e0"], unknown="")
     state = TaskState.for_vln(INSTRUCTION, CLAUSES, "n0")
-    ctx = SkillContext(
+    fields = dict(
         goal=INSTRUCTION, kind="vln", decision=1, node_id=scene.node, pose=scene.pose,
         floor=0, task_state=state, assessment="Leave the bedroom.", conclusions=[conclusion],
-        views=views, current=scene.current(scene.visited()), bev=bev, bev_twin=twin,
-        candidates=scene.candidates, detections=scene.detections,
+        views=views, current=scene.current(scene.visited()), inspected=[], bev=None,
+        bev_twin=None, candidates=scene.candidates, detections=scene.detections,
         places=place_marks(scene.graph),
     )  # fmt: skip
+    return SkillContext(**{**fields, **kw})
+
+
+def test_skill_policy_sees_labelled_views_and_the_executive_output(server, reasoner, scene):
+    ctx = _skill_ctx(scene)
     server.script(reply({"action": GO}))
     result = reasoner.skill_policy(ctx, check=lambda _r: None)
     assert result.reply == SkillReply.model_validate({"action": GO})
     request = server.requests[0]
-    assert image_sizes(request) == [VIEW_SIZE] * 4 + [legible_size(bev)]
+    assert image_sizes(request) == [VIEW_SIZE] * 4  # nothing retrieved: no BEV
     user = text(request)
-    assert state.render() in user and "Leave the bedroom." in user
+    assert ctx.task_state.render() in user and "Leave the bedroom." in user
     assert "- the desk was passed (refs: e0; unknown: nothing)" in user
-    assert f"image 1: current view {scene.node} front" in user and "image 5: BEV map" in user
+    assert f"image 1: current view {scene.node} front" in user and "image 5" not in user
+    assert "Inspected in this decision: none (memory was not retrieved" in user
     assert "Visited places: n0 (floor 0, " in user and f"{scene.node} (floor 0, current)" in user
     assert f"Reachable waypoints: {len(scene.candidates)} (visible per view: front " in user
+
+
+def test_skill_policy_sees_the_inspected_bev_once_the_decision_retrieved(server, reasoner, scene):
+    workspace = Workspace()
+    probed(scene, workspace, ("n0", "rgb"), ("e0", "trajectory"))
+    bev, drawn = workspace.bev(scene.graph, scene.occupancy)
+    ctx = _skill_ctx(scene, inspected=list(workspace.inspected), bev=bev, bev_twin=drawn)
+    server.script(reply({"action": GO}))
+    assert reasoner.skill_policy(ctx, check=lambda _r: None).ok
+    request = server.requests[0]
+    assert image_sizes(request) == [*[VIEW_SIZE] * 4, sent_size(bev)]  # as the executive's
+    user = text(request)
+    assert f"image 5: {INSPECTED_BEV}" in user
+    assert "Inspected in this decision: n0, e0 (on the attached BEV:" in user
 
 
 def test_grounder_lists_candidates_per_view_and_parses_a_label_or_none(server, reasoner, scene):

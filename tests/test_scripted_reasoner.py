@@ -137,7 +137,7 @@ class World:
         return place_views(self.graph, Place(node, list(self.views), dets), None, path)
 
     def bev(self, candidates=()) -> BevTwin:
-        """The twin of the skill policy's BEV: places, landmarks, candidates."""
+        """The twin of a BEV of every place and landmark, with `candidates`."""
         return BevTwin(
             nodes=tuple((r, n.pose.position) for r, n in self.graph.nodes.items()),
             landmarks=tuple((r, lm.category, lm.position)
@@ -601,8 +601,7 @@ def _skill(w: World, node: str, state, goal=ROUTE, kind="vln", cands=None, **kw)
         conclusions=[],
         views=[],
         current=w.current(node),
-        bev=np.zeros((2, 2, 3)),
-        bev_twin=w.bev(cands),
+        **_inspected_bev(w, kw.pop("inspected", False)),
         candidates=cands,
         detections=[],
         places=place_marks(w.graph),
@@ -610,6 +609,15 @@ def _skill(w: World, node: str, state, goal=ROUTE, kind="vln", cands=None, **kw)
         **kw,
     )
     return ok(REASONER.skill_policy(ctx, permissive), "skill_policy")
+
+
+def _inspected_bev(w: World, inspected: bool) -> dict:
+    """The skill policy's BEV: none unless the decision retrieved (`inspected`: as if
+    it inspected every entity in memory)."""
+    if not inspected:
+        return {"inspected": [], "bev": None, "bev_twin": None}
+    twin = w.bev()
+    return {"inspected": twin.refs(), "bev": np.zeros((2, 2, 3)), "bev_twin": twin}
 
 
 def test_policy_actions_follow_the_current_subgoal(views):

@@ -23,8 +23,9 @@ from navprobe.agent.trace import pose_row
 from navprobe.core.observation import DIRECTIONS
 from navprobe.envs.base import Environment
 from navprobe.mapping.fss import Candidate, sample_candidates, sample_stop_candidates
-from navprobe.mapping.overlays import BevTwin, draw_bev_twin, draw_views
+from navprobe.mapping.overlays import BevEdge, BevTwin, draw_bev_twin, draw_views
 from navprobe.memory.ekm import apply_operations, ekm_context
+from navprobe.memory.evidence import bev_overview_twin, path_points
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import EkmContext, GroundContext, SkillContext
 from navprobe.reasoning.reasoner import Reasoner
@@ -95,7 +96,7 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
     for det in node.detections:
         boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
     labelled = draw_views(place.views, cands, visited, boxes)
-    bev = _bev(mem, place, cands)
+    shown = inspected_bev(mem)
     places = place_marks(mem.graph)
     step.data["candidates"] = [{"label": c.label, "source": c.source,
                                 "position": c.position} for c in cands]  # fmt: skip
@@ -104,12 +105,14 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
         goal=mem.goal, kind=mem.kind, decision=decision, node_id=place.node_id, pose=node.pose,
         floor=node.floor, task_state=mem.task_state, assessment=assessment,
         conclusions=list(conclusions), views=draw_views(place.views, [], visited, boxes),
-        current=place_views(mem.graph, place, visited), bev=bev.image, bev_twin=bev.twin,
+        current=place_views(mem.graph, place, visited),
+        inspected=shown.twin.refs() if shown else [],
+        bev=shown.image if shown else None, bev_twin=shown.twin if shown else None,
         candidates=cands, detections=place.detections, places=places, stairs_visible=stairs,
         working_memory=wm, stored=stored, anchors=list(anchors),
     )  # fmt: skip
     result = step.calls(reasoner.skill_policy(ctx, _skill_check(mem, anchors)))
-    return SkillChoice(result.reply, cands, labelled, bev, result.error)
+    return SkillChoice(result.reply, cands, labelled, _bev(mem, place, cands), result.error)
 
 
 def _skill_check(mem: EpisodeMemory, anchors: Sequence[str]):
@@ -218,12 +221,34 @@ def stair_candidates(mem: EpisodeMemory, place: Place, region: StairRegion | Non
     return cands, draw_views(place.views, cands, None, boxes), _bev(mem, place, cands)
 
 
+def inspected_bev(mem: EpisodeMemory) -> Bev | None:
+    """The skill policy's BEV: the cumulative BEV of the entities the decision's executive
+    inspected (as the executive saw it), or None when it inspected nothing (NAVPROBE_SPEC
+    section 6: no BEV without retrieval)."""
+    if not mem.inspected:
+        return None
+    return Bev(*bev_overview_twin(mem.graph, mem.occupancy, mem.inspected))
+
+
 def _bev(mem: EpisodeMemory, place: Place, cands: Sequence[Candidate]) -> Bev:
-    """The grounder's BEV: the candidates, the visited places and the landmarks."""
-    visited = {n: p.pose.position for n, p in mem.graph.nodes.items()}
-    lms = [(lm_id, lm.position) for lm_id, lm in mem.graph.landmarks.items()]
-    cats = {lm_id: lm.category for lm_id, lm in mem.graph.landmarks.items()}
-    return Bev(*draw_bev_twin(mem.occupancy, cands, visited, lms, cats))
+    """The grounder's BEV: the candidates over the planning place, the landmarks in its
+    views and the entities the decision inspected (nodes, landmarks, edges' paths with
+    their end places). Nothing else of memory is drawn: what was not retrieved stays
+    off the map, as for the skill policy."""
+    g = mem.graph
+    edges = [g.edges[r] for r in mem.inspected if r in g.edges]
+    ends = [n for e in edges for n in (e.source, e.target)]
+    nodes = [place.node_id, *(r for r in mem.inspected if r in g.nodes), *ends]
+    lm_ids = [d.landmark_id for d in g.nodes[place.node_id].detections]
+    lm_ids += [r for r in mem.inspected if r in g.landmarks]
+    lms = {r: g.landmarks[r] for r in dict.fromkeys(lm_ids) if r in g.landmarks}
+    drawn = [BevEdge(e.edge_id, e.source, e.target, tuple(map(tuple, path_points(e))))
+             for e in edges]  # fmt: skip
+    return Bev(*draw_bev_twin(
+        mem.occupancy, cands, {n: g.nodes[n].pose.position for n in dict.fromkeys(nodes)},
+        [(r, lm.position) for r, lm in lms.items()], {r: lm.category for r, lm in lms.items()},
+        drawn,
+    ))  # fmt: skip
 
 
 def climb_stairs(env: Environment, mem: EpisodeMemory, move: StairMove,

@@ -108,6 +108,7 @@ def run_executive(
             "image_ids": [list(im.records) for im in evidence.images],
         })  # fmt: skip
     mem.last_workspace = workspace
+    mem.inspected = mem.graph.refs() if preload is not None else list(workspace.inspected)
     return out
 
 

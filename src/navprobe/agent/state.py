@@ -59,6 +59,9 @@ class EpisodeMemory:
     pending_stop: PendingStop | None = None  # a Stop whose terminal check opens the next decision
     assessments: list[str] = field(default_factory=list)
     last_workspace: Workspace | None = None  # the latest decision's retrieval rounds
+    # the refs the latest executive rounds inspected (every ref under full_graph, whose
+    # preload shows them all): what the skill policy's and the grounder's BEVs draw
+    inspected: list[str] = field(default_factory=list)
 
     @classmethod
     def create(cls, goal: str, kind: str, folder: Path) -> EpisodeMemory:

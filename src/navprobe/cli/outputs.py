@@ -67,8 +67,9 @@ EVAL = Outputs("eval", ("results.jsonl", "results.jsonl.torn", "configs", "episo
 EPISODES = Outputs("sim episodes", ("*.json.gz", "content"))
 RENDER = Outputs("sim render", ("panorama_*.png", "plan.png"))
 ORACLE = Outputs("sim oracle", ("start_panorama_*.png", "route.png"))
-REPORT = Outputs("report", ("tables.md", "tables.tex", "*.csv", "metrics.json", "site"),
-                 derived=True)
+REPORT = Outputs(
+    "report", ("tables.md", "tables.tex", "*.csv", "metrics.json", "site"), derived=True
+)
 
 
 def check_output(folder: Path, outputs: Outputs, force: bool) -> None:

@@ -158,16 +158,23 @@ def draw_bev_twin(
     visited_nodes: Mapping[str, Sequence[float]] | None = None,
     landmarks: Sequence[tuple[str, Sequence[float]]] = (),
     categories: Mapping[str, str] | None = None,
+    edges: Sequence[BevEdge] = (),
 ) -> tuple[np.ndarray, BevTwin]:  # fmt: skip
     """`draw_bev` and the twin of what it draws; `categories` names each landmark
-    label's category (default: unknown, '')."""
+    label's category (default: unknown, ''); `edges` are drawn as highlighted paths
+    (the parts on the current level)."""
     here = occupancy.level
     nodes = {n: p for n, p in (visited_nodes or {}).items() if occupancy.find_level(p[1]) == here}
+    edges = [e for e in edges if any(occupancy.find_level(p[1]) == here for p in e.path)]
     keep = [c.position for c in candidates] + list(nodes.values()) + [p for _, p in landmarks]
+    keep += [p for e in edges for p in e.path]
     img, to_px = legible_bev(occupancy, keep)
     trail = [p.xyz for p in occupancy.poses if occupancy.find_level(p.xyz[1]) == here]
     if len(trail) > 1:
         polyline(img, to_px(np.array(trail)), TRAIL, 3)
+    for e in edges:
+        if len(e.path) > 1:
+            polyline(img, to_px(np.array(e.path)), PATH_COLOR, 4, arrow=True)
     for label, p in landmarks:
         labelled_square(img, to_px(p)[0], label, half=9, fill=LANDMARK_FILL,
                         scale=BEV_LABEL_SCALE)  # fmt: skip
@@ -178,7 +185,7 @@ def draw_bev_twin(
         numbered_circle(img, to_px(c.position)[0], c.label, radius=BEV_CIRCLE_PX)
     cats = categories or {}
     twin = BevTwin(
-        nodes=tuple((str(n), _vec(p)) for n, p in nodes.items()),
+        nodes=tuple((str(n), _vec(p)) for n, p in nodes.items()), edges=tuple(edges),
         landmarks=tuple((label, cats.get(label, ""), _vec(p)) for label, p in landmarks),
         candidates=tuple((c.label, _vec(c.position)) for c in candidates),
         agent=occupancy.pose, trail=tuple(_vec(p) for p in trail),

@@ -168,7 +168,9 @@ class SkillContext:
 
     `stored` marks a planning viewpoint switched to by Backtrack: the views are the
     stored panorama of `node_id` and the robot has not moved; `anchors` are the visited
-    places a Backtrack may switch to now (empty when no switch is left).
+    places a Backtrack may switch to now (empty when no switch is left). The BEV is the
+    cumulative BEV of what the executive inspected in this decision (every entity under
+    `full_graph`), and there is none when it inspected nothing (NAVPROBE_SPEC section 6).
     """
 
     goal: str
@@ -182,8 +184,9 @@ class SkillContext:
     conclusions: list[Conclusion]
     views: list[np.ndarray]  # with visited nodes and landmark boxes drawn
     current: PlaceViews  # their twin
-    bev: np.ndarray
-    bev_twin: BevTwin  # what the BEV draws
+    inspected: list[str]  # the refs on the BEV (inspected, and inspected edges' ends)
+    bev: np.ndarray | None  # their cumulative BEV; None when nothing was inspected
+    bev_twin: BevTwin | None  # what the BEV draws
     candidates: list[Candidate]
     detections: list[Detection]
     places: tuple[PlaceMark, ...]  # the visited-places list

@@ -128,9 +128,12 @@ class OpenAIReasoner:
             "working_memory": ctx.working_memory.text(),
             "viewpoint": _viewpoint(ctx),
             "anchors": ", ".join(ctx.anchors) or "none (Backtrack is not possible now)",
+            "inspected": _inspected(ctx.inspected),
         }
         prefix = "stored view " if ctx.stored else "current view "
-        images = [*_views(ctx.node_id, ctx.views, prefix), ("BEV map", _legible(ctx.bev))]
+        images = _views(ctx.node_id, ctx.views, prefix)
+        if ctx.bev is not None:
+            images.append((INSPECTED_BEV, ctx.bev))  # as the executive is shown it
         return self._ask("skill_policy", SkillReply, fields, images, check)
 
     def grounder(
@@ -294,6 +297,14 @@ def _conclusions(conclusions: Sequence[Conclusion]) -> str:
         for c in conclusions
     ]
     return "\n".join(lines) or "none (no retrieval in this decision)"
+
+
+def _inspected(refs: Sequence[str]) -> str:
+    """The refs on the skill policy's BEV, or why it has none."""
+    if not refs:
+        return "none (memory was not retrieved in this decision: no BEV is attached)"
+    return (f"{', '.join(refs)} (on the attached BEV: nodes as numbered circles, landmarks "
+            "as squares, edges as highlighted paths)")  # fmt: skip
 
 
 def _visited(marks: Sequence[PlaceMark], here: str, pose: Pose, stored: bool = False) -> str:
