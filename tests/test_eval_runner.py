@@ -17,7 +17,9 @@ from navprobe.eval.costs import load_prices, trace_costs
 from navprobe.eval.executors import LocalExecutor, check_ray_address, make_executor
 from navprobe.eval.plan import parse_ablations, parse_resolution
 from navprobe.eval.result_log import TORN_SUFFIX, ResultLog, row_key
-from navprobe.eval.runner import evaluate
+from navprobe.eval.results import read_results
+from navprobe.eval.runner import CodeChanged, evaluate
+from navprobe.provenance import code_digest, source_digest
 
 pytestmark = pytest.mark.slow  # real evaluations in worker processes
 
@@ -207,3 +209,42 @@ def test_two_datasets_sharing_episode_keys_are_both_run(tmp_path):
     assert len(rows) == 1 and rows[0]["kind"] == "objectnav"
     assert rows[0]["episode_key"] == _rows(tmp_path)[0]["episode_key"]  # the same key
     assert rows[0]["folder"] != _rows(tmp_path)[0]["folder"]
+
+
+def _with_code(src: Path, dst: Path, code: str) -> None:
+    """`src`'s results copied to `dst` as if the code `code` had written them."""
+    dst.mkdir()
+    rows = [{**r, "code": code} for r in _rows(src)]
+    (dst / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def test_rows_record_the_code_and_a_resume_across_a_code_change_is_refused(finished, tmp_path):
+    out, settings, _ = finished
+    assert {r["code"] for r in _rows(out)} == {code_digest()}
+    copy = tmp_path / "copy"
+    _with_code(out, copy, "0123456789abcdef")
+    moved = [dataclasses.replace(s, out=str(copy)) for s in settings]
+    before = (copy / "results.jsonl").read_bytes()
+    with pytest.raises(CodeChanged, match=r"12 of the 12 rows .*0123456789abcdef.*new --out"):
+        _evaluate(copy, moved, vln_episodes())
+    assert (copy / "results.jsonl").read_bytes() == before  # nothing run, nothing written
+    mixed = _evaluate(copy, moved, vln_episodes(), allow_code_change=True)
+    assert mixed.written == [] and mixed.skipped == 12
+    warnings = read_results(copy).warnings
+    assert warnings == []  # one version per configuration, if not this one
+    rows = _rows(copy)
+    rows[0]["code"] = "fedcba9876543210"
+    (copy / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (warning,) = read_results(copy).warnings
+    assert "written by 2 versions of the code" in warning and rows[0]["ablation"] in warning
+
+
+def test_the_source_digest_follows_source_and_prompt_bytes_only(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
+    (tmp_path / "pkg" / "p.md").write_text("prompt\n")
+    first = source_digest(tmp_path / "pkg")
+    (tmp_path / "pkg" / "a.cpython-311.pyc").write_bytes(b"\0")
+    assert source_digest(tmp_path / "pkg") == first  # compiled files do not count
+    (tmp_path / "pkg" / "p.md").write_text("prompt!\n")
+    assert source_digest(tmp_path / "pkg") != first

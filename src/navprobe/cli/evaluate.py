@@ -70,6 +70,9 @@ def evaluate(
     detector: str = typer.Option("sensor", help="landmark detector: sensor | yolo-world"),
     yolo_weights: Path = typer.Option(None, help="YOLO-World weights file (--detector yolo-world)"),
     retry_errors: bool = typer.Option(False, help="run again the episodes recorded as errors"),
+    allow_code_change: bool = typer.Option(
+        False, help="resume a folder whose rows another version of navprobe wrote (mixes them)"
+    ),
     out: Path = typer.Option(Path("runs/eval"), help="evaluation folder (results are appended)"),
     force: bool = FORCE,
     config: Path = CONFIG,
@@ -112,7 +115,7 @@ def evaluate(
         with user_errors():
             mo.preflight(request.backend, cache)
         with user_errors(), outputs.claimed(out, outputs.EVAL, force):
-            _run(plan, runs, out, retry_errors, max_connection_failures)
+            _run(plan, runs, out, retry_errors, max_connection_failures, allow_code_change)
     finally:
         plan.executor.close()
 
@@ -138,7 +141,8 @@ def _say_hash(config: Path, settings) -> None:
     console.print(line, markup=False, highlight=False)
 
 
-def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures: int) -> None:
+def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures: int,
+         allow_code_change: bool) -> None:  # fmt: skip
     from navprobe.eval.runner import evaluate as run_evaluation
 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -170,7 +174,8 @@ def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures
             outcome = run_evaluation(plan.settings, plan.episodes, runs, out, plan.executor,
                                      retry_errors=retry_errors, on_start=on_start,
                                      on_row=on_row,
-                                     max_connection_failures=max_connection_failures)  # fmt: skip
+                                     max_connection_failures=max_connection_failures,
+                                     allow_code_change=allow_code_change)  # fmt: skip
         except KeyboardInterrupt:
             raise fail("interrupted; finished episodes are saved, rerun the command to resume",
                        130) from None  # fmt: skip

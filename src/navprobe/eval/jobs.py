@@ -25,6 +25,7 @@ from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.episodes.formats import episode_key, scene_name
 from navprobe.eval.costs import ModelPrice, trace_costs
 from navprobe.eval.env_slots import claim, split_env_spec
+from navprobe.provenance import code_digest
 from navprobe.reasoning.factory import ReasonerOptions
 
 VLN_METRICS = ("ne", "osr", "success", "spl", "ndtw", "sdtw", "path_length")
@@ -140,7 +141,7 @@ def _identity(job: EpisodeJob) -> dict[str, Any]:
         "model": s.reasoner.model if s.reasoner.name == "openai" else None,
         "dataset": s.dataset, "benchmark": s.benchmark, "kind": ep.kind,
         "episode_key": episode_key(ep), "episode_id": ep.episode_id, "scene_id": ep.scene_id,
-        "seed": job.seed, "folder": job.folder,
+        "seed": job.seed, "folder": job.folder, "code": code_digest(),
     }  # fmt: skip
 
 

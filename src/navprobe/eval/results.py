@@ -5,6 +5,7 @@ last line (a run killed mid-write) is skipped with a warning; any other line tha
 a JSON object with the key fields is an error naming the file and line. When the same
 (config_hash, run, benchmark, episode_key) appears more than once (an error retried later), the
 last line wins. Rows are grouped by (benchmark, config_hash): one group per table row.
+A configuration whose rows several versions of the code wrote is reported as a warning.
 """
 
 from __future__ import annotations
@@ -86,7 +87,20 @@ def read_results(folder: Path) -> Results:
     except (OSError, UnicodeDecodeError) as e:
         raise ValueError(f"{path}: cannot read ({e})") from None
     rows, warnings = _parse_lines(path, lines)
-    return Results(Path(folder), dedup(rows), warnings)
+    rows = dedup(rows)
+    return Results(Path(folder), rows, warnings + mixed_code(rows))
+
+
+def mixed_code(rows: Iterable[Row]) -> list[str]:
+    """A warning per configuration whose rows several versions of the code wrote (the
+    row field `code`; "unrecorded" for rows older than it)."""
+    codes: dict[tuple[str, str, str], set[str]] = {}
+    for r in rows:
+        key = (r["benchmark"], r["ablation"], r["config_hash"])
+        codes.setdefault(key, set()).add(str(r.get("code") or "unrecorded"))
+    return [f"{b} · {a} · {h[:8]}: its rows were written by {len(c)} versions of the code "
+            f"({', '.join(sorted(c))}); its figures mix them"
+            for (b, a, h), c in codes.items() if len(c) > 1]  # fmt: skip
 
 
 def dedup(rows: Iterable[Row]) -> list[Row]:

@@ -27,6 +27,7 @@ from navprobe.eval.executors import Executor
 from navprobe.eval.jobs import EpisodeJob, RunSettings
 from navprobe.eval.result_log import ResultLog, row_key
 from navprobe.eval.results import dedup
+from navprobe.provenance import code_digest
 from navprobe.reasoning.factory import ReasonerOptions
 
 
@@ -107,6 +108,24 @@ class EvalOutcome:
     aborted: str | None = None  # why the evaluation stopped before the last job
 
 
+class CodeChanged(ValueError):
+    """The folder holds rows, to be resumed, that another version of the code wrote."""
+
+
+def refuse_other_code(out: Path, rows: Sequence[dict[str, Any]]) -> None:
+    """Raise `CodeChanged` when any of `rows` was written by code other than this one."""
+    here = code_digest()
+    other = [r for r in rows if r.get("code") != here]
+    if not other:
+        return
+    names = sorted({str(r.get("code") or "unrecorded") for r in other})
+    raise CodeChanged(
+        f"{out}: {len(other)} of the {len(rows)} rows to resume were written by other code "
+        f"({', '.join(names)}; this code is {code_digest()}). Resuming would put episodes of "
+        "two versions in one table: pass a new --out, or --allow-code-change to mix them."
+    )
+
+
 def plan_jobs(
     settings: Sequence[RunSettings], episodes: Sequence[EpisodeSpec], runs: int,
     done: set[tuple[str, int, str]],
@@ -140,10 +159,12 @@ def evaluate(
     settings: Sequence[RunSettings], episodes: Sequence[EpisodeSpec], runs: int, out: Path,
     executor: Executor, *, retry_errors: bool = False,
     on_start: Callable[[int, Tally], None] | None = None, on_row: ProgressHook | None = None,
-    max_connection_failures: int = 5,
+    max_connection_failures: int = 5, allow_code_change: bool = False,
 ) -> EvalOutcome:  # fmt: skip
     """Run what is not yet in `out/results.jsonl` and append each row as it finishes.
 
+    Rows to resume that other code wrote (`provenance.code_digest`) raise `CodeChanged`
+    unless `allow_code_change`: one table must not mix two versions of the agent unknowingly.
     After `max_connection_failures` episodes in a row whose model could not be reached
     (0: never), the evaluation stops (`EvalOutcome.aborted` says why): the rows already
     written stay, and a rerun with `--retry-errors` continues once the model is back.
@@ -157,6 +178,8 @@ def evaluate(
         wanted = {j.key for j in every}
         kept = [r for r in dedup(log.rows()) if row_key(r) in wanted]
         kept = [r for r in kept if r["status"] == "done" or not retry_errors]
+        if not allow_code_change:
+            refuse_other_code(out, kept)
         outcome = EvalOutcome(skipped=len(kept))
         for row in kept:
             outcome.tally.add(row)
