@@ -18,7 +18,7 @@ from navprobe.agent.runner import run_one
 from navprobe.core.camera import CameraConfig
 from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
-from navprobe.memory.evidence import ground_distance
+from navprobe.memory.evidence_records import ground_distance
 from navprobe.memory.task_state import TaskState
 from navprobe.perception.detector import SensorDetector
 from navprobe.reasoning.local import respond

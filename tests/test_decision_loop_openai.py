@@ -21,7 +21,7 @@ from navprobe.core.camera import CameraConfig
 from navprobe.core.observation import DIRECTIONS
 from navprobe.core.trace_file import read_trace
 from navprobe.envs.builtin import BuiltinEnv
-from navprobe.memory.evidence import ground_distance
+from navprobe.memory.evidence_records import ground_distance
 from navprobe.perception.detector import SensorDetector
 from navprobe.reasoning.backend import OpenAIBackend
 from navprobe.reasoning.config import BackendConfig, RoleConfig

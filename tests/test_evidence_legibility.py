@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from navprobe.drawing.marks import caption_height
-from navprobe.memory.evidence import (
+from navprobe.memory.evidence_images import (
     CAPTION_BAND,
     LABEL_MIN_PX,
     LABEL_SCALE,

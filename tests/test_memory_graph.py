@@ -23,7 +23,7 @@ from navprobe.core.camera import CameraConfig
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import DIRECTIONS, Detection, MoveFrame, MoveOutcome, View
 from navprobe.envs.builtin import BuiltinEnv
-from navprobe.memory.evidence import key_frames
+from navprobe.memory.evidence_records import key_frames
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import build_index
 from navprobe.memory.knowledge import EntityKnowledge

@@ -17,18 +17,14 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import MoveOutcome
 from navprobe.memory.ekm import apply_operations, ekm_context
 from navprobe.memory.errors import RequestError
-from navprobe.memory.evidence import (
-    CAPTION_BAND,
-    MOVEMENT_TILE,
-    SHEET_COLUMNS,
-    path_points,
-    project_to_view,
-)
+from navprobe.memory.evidence_images import CAPTION_BAND, MOVEMENT_TILE, SHEET_COLUMNS
+from navprobe.memory.evidence_records import path_points
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import FIELDS, MemoryIndex, build_index
 from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore
 from navprobe.memory.retrieval import Retriever, Workspace, ref_ranges
+from navprobe.memory.view_projection import project_to_view
 from test_memory_graph import explore, start_views, walk_episode
 
 ALL_FIELDS = sorted({f for fields in FIELDS.values() for f in fields} | {"depth"})

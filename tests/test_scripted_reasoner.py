@@ -31,7 +31,7 @@ from navprobe.mapping.fss import Candidate, sample_candidates
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.overlays import BevTwin
 from navprobe.memory.ekm import apply_operations
-from navprobe.memory.evidence import landmark_record, path_points
+from navprobe.memory.evidence_records import landmark_record, path_points
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import build_index
 from navprobe.memory.knowledge import EntityKnowledge

@@ -24,8 +24,9 @@ from navprobe.core.observation import DIRECTIONS
 from navprobe.envs.base import Environment
 from navprobe.mapping.fss import Candidate, sample_candidates, sample_stop_candidates
 from navprobe.mapping.overlays import BevEdge, BevTwin, draw_bev_twin, draw_views
+from navprobe.memory.bev_overview import bev_overview_twin
 from navprobe.memory.ekm import apply_operations, ekm_context
-from navprobe.memory.evidence import bev_overview_twin, path_points
+from navprobe.memory.evidence_records import path_points
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import EkmContext, GroundContext, SkillContext
 from navprobe.reasoning.reasoner import Reasoner

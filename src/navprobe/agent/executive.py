@@ -17,7 +17,8 @@ import numpy as np
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.state import EpisodeMemory, PendingStop, Place, StepRecord
 from navprobe.mapping.overlays import draw_path, draw_views, marked_nodes
-from navprobe.memory.evidence import camera_pose, path_points
+from navprobe.memory.evidence_images import camera_pose
+from navprobe.memory.evidence_records import path_points
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex, build_index
 from navprobe.memory.retrieval import Retriever, Workspace

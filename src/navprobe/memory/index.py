@@ -23,8 +23,7 @@ from itertools import groupby
 
 from navprobe.core.geometry import heading_to, wrap_angle
 from navprobe.core.observation import DIRECTIONS
-from navprobe.memory.evidence import (
-    best_path_view,
+from navprobe.memory.evidence_records import (
     fmt_deg,
     fmt_xz,
     ground_distance,
@@ -40,6 +39,7 @@ from navprobe.memory.graph import (
     TransitionEdge,
 )
 from navprobe.memory.knowledge import EntityKnowledge, KnowledgeItem
+from navprobe.memory.view_projection import best_path_view
 
 FIELDS: dict[EntityKind, tuple[str, ...]] = {
     "node": ("rgb", "landmarks"),

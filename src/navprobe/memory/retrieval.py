@@ -16,25 +16,24 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError
 
 from navprobe.mapping.overlays import BevTwin
+from navprobe.memory.bev_overview import BevCanvas, bev_overview_twin, edge_trajectory, graph_bev
 from navprobe.memory.errors import RequestError, validation_problems
-from navprobe.memory.evidence import (
-    BevCanvas,
+from navprobe.memory.evidence_images import (
     EvidenceImage,
-    PathViewRecord,
-    Record,
-    bev_overview_twin,
-    edge_record,
-    edge_trajectory,
     edge_view,
-    graph_bev,
-    key_frames_record,
     landmark_frames,
-    landmark_record,
     movement_sheet,
     node_landmarks,
+    node_views,
+)
+from navprobe.memory.evidence_records import (
+    PathViewRecord,
+    Record,
+    edge_record,
+    key_frames_record,
+    landmark_record,
     node_landmarks_record,
     node_record,
-    node_views,
 )
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import (
@@ -104,9 +103,10 @@ class EvidenceBatch:
 class Retriever:
     """Renders requested fields of the entities of one decision's index.
 
-    `bev` is the current map; move key frames are tiled at `evidence.MOVEMENT_TILE`. A
-    request's fields are attached in order while their images fit `max_images` (the
-    first field always is); the rest are named as not attached, still retrievable.
+    `bev` is the current map; move key frames are tiled at
+    `evidence_images.MOVEMENT_TILE`. A request's fields are attached in order while their
+    images fit `max_images` (the first field always is); the rest are named as not
+    attached, still retrievable.
     """
 
     def __init__(

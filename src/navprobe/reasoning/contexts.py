@@ -9,7 +9,7 @@ structured data they were drawn from** (their structured twins):
   detection with its category, score, box, landmark ref and world point, the visited
   places marked on the views, the path of the arriving move drawn on them);
 - the task state, the decision's working memory, the candidates;
-- retrieved evidence: `EvidenceBatch` records (structured `memory.evidence` records
+- retrieved evidence: `EvidenceBatch` records (structured `memory.evidence_records`
   that its text renders) and, per image, what it shows (`EvidenceImage.shows`: the
   camera pose and boxes of a view, a drawn path, the twin of a map);
 - a shown BEV: its `BevTwin` (drawn nodes, edges with paths, landmarks, candidates,
@@ -36,7 +36,7 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import Detection
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.overlays import BevTwin
-from navprobe.memory.evidence import Record
+from navprobe.memory.evidence_records import Record
 from navprobe.memory.index import MemoryIndex
 from navprobe.memory.knowledge import KnowledgeItem
 from navprobe.memory.retrieval import EvidenceBatch, FullGraphContext, Workspace

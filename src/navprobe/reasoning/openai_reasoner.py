@@ -20,7 +20,7 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import DIRECTIONS, Detection
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.overlays import BEV_LONG_SIDE_MAX_PX
-from navprobe.memory.evidence import fmt_deg, fmt_xz, ground_distance
+from navprobe.memory.evidence_records import fmt_deg, fmt_xz, ground_distance
 from navprobe.memory.task_state import TaskState
 from navprobe.reasoning.backend import OpenAIBackend
 from navprobe.reasoning.contexts import (
@@ -180,7 +180,7 @@ def _legible(bev: np.ndarray) -> Image:
 
 def _own_size(evidence: np.ndarray) -> Image:
     """A memory evidence image sent at its own size: it was scaled before its labels were
-    drawn (`memory.evidence`), and a movement sheet's tiles must not shrink below
+    drawn (`memory.evidence_images`), and a movement sheet's tiles must not shrink below
     `MOVEMENT_TILE`."""
     return Image(evidence, max_size=(evidence.shape[1], evidence.shape[0]))
 

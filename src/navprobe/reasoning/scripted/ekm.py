@@ -14,7 +14,7 @@ import re
 from collections.abc import Mapping, Sequence
 
 from navprobe.memory.ekm import AddOp, EkmOperation, UpdateOp
-from navprobe.memory.evidence import (
+from navprobe.memory.evidence_records import (
     EdgeRecord,
     LandmarkRecord,
     NodeDetectionsRecord,

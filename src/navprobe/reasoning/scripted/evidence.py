@@ -1,11 +1,11 @@
 """The facts of a retrieved evidence batch in short words, for the executive's
-conclusion (the batch's records are structured data: `memory.evidence`)."""
+conclusion (the batch's records are structured data: `memory.evidence_records`)."""
 
 from __future__ import annotations
 
 import math
 
-from navprobe.memory.evidence import (
+from navprobe.memory.evidence_records import (
     EdgeRecord,
     LandmarkRecord,
     NodeDetectionsRecord,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from navprobe.core.geometry import Pose
 from navprobe.mapping.fss import Candidate
-from navprobe.memory.evidence import ground_distance
+from navprobe.memory.evidence_records import ground_distance
 from navprobe.reasoning.roles import Backtrack, GoToWaypoint, SkillAction, Stop
 from navprobe.reasoning.scripted.config import ScriptedConfig
 from navprobe.reasoning.scripted.known import Known

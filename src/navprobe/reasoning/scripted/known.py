@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 
 from navprobe.core.geometry import Pose, heading_to
 from navprobe.mapping.overlays import BevTwin
-from navprobe.memory.evidence import (
+from navprobe.memory.evidence_images import EvidenceImage
+from navprobe.memory.evidence_records import (
     EdgeRecord,
-    EvidenceImage,
     KeyFramesRecord,
     LandmarkRecord,
     NodeDetectionsRecord,

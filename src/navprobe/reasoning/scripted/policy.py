@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from itertools import pairwise
 
-from navprobe.memory.evidence import ground_distance
+from navprobe.memory.evidence_records import ground_distance
 from navprobe.memory.task_state import Subgoal
 from navprobe.reasoning.contexts import SkillContext
 from navprobe.reasoning.roles import (

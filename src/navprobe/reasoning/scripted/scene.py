@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 
 from navprobe.core.geometry import Pose
-from navprobe.memory.evidence import ground_distance
+from navprobe.memory.evidence_records import ground_distance
 from navprobe.reasoning.scripted.config import ScriptedConfig
 from navprobe.reasoning.scripted.known import Known, KnownLandmark, Vec3
 from navprobe.reasoning.scripted.rooms import RoomGuess, guess_room, pretty

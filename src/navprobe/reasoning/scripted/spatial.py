@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from itertools import pairwise
 
 from navprobe.core.geometry import Pose, heading_to, wrap_angle
-from navprobe.memory.evidence import ground_distance
+from navprobe.memory.evidence_records import ground_distance
 from navprobe.reasoning.scripted.known import Known, KnownEdge, KnownNode
 
 Point = Sequence[float]
