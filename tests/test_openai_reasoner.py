@@ -202,7 +202,7 @@ def sent_size(image: np.ndarray) -> tuple[int, int]:
 
 
 def own_size(image: np.ndarray) -> tuple[int, int]:
-    """Memory evidence goes out at its own size (`memory.evidence` scales, then draws)."""
+    """Memory evidence goes out at its own size (`memory.evidence_images` scales, then draws)."""
     return image.shape[1], image.shape[0]
 
 
@@ -326,7 +326,7 @@ def test_evidence_is_attached_once_then_only_the_inspected_bev(server, reasoner,
     first = server.requests[0]
     evidence = [own_size(im.image) for im in batch.images]  # drawn legible, not shrunk
     assert len(evidence) == 5
-    assert image_sizes(first) == [*evidence, *[VIEW_SIZE] * 4, sent_size(bev)]
+    assert image_sizes(first) == [*evidence, *[VIEW_SIZE] * 4, legible_size(bev)]
     user = text(first)
     assert batch.text() in user and workspace.text() in user
     assert f"image 1: retrieved {batch.images[0].label} (n0.rgb)" in user
@@ -335,7 +335,7 @@ def test_evidence_is_attached_once_then_only_the_inspected_bev(server, reasoner,
     workspace.conclude(conclusion["answer"])
     reasoner.executive(replace(ctx, round=2, evidence=None), check=lambda _r: None)
     second = server.requests[1]
-    assert image_sizes(second) == [*[VIEW_SIZE] * 4, sent_size(bev)]
+    assert image_sizes(second) == [*[VIEW_SIZE] * 4, legible_size(bev)]
     assert conclusion["answer"] in text(second) and batch.text() not in text(second)
 
 
@@ -392,7 +392,7 @@ def test_skill_policy_sees_the_inspected_bev_once_the_decision_retrieved(server,
     server.script(reply({"action": GO}))
     assert reasoner.skill_policy(ctx, check=lambda _r: None).ok
     request = server.requests[0]
-    assert image_sizes(request) == [*[VIEW_SIZE] * 4, sent_size(bev)]  # as the executive's
+    assert image_sizes(request) == [*[VIEW_SIZE] * 4, legible_size(bev)]  # as the executive's
     user = text(request)
     assert f"image 5: {INSPECTED_BEV}" in user
     assert "Inspected in this decision: n0, e0 (on the attached BEV:" in user

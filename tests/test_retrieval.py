@@ -15,6 +15,8 @@ import pytest
 
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import MoveOutcome
+from navprobe.mapping.overlays import BEV_SHORT_SIDE_PX, legible_crop
+from navprobe.memory.bev_overview import MIN_SIDE_M
 from navprobe.memory.ekm import apply_operations, ekm_context
 from navprobe.memory.errors import RequestError
 from navprobe.memory.evidence_images import CAPTION_BAND, MOVEMENT_TILE, SHEET_COLUMNS
@@ -85,6 +87,12 @@ def _changed(img: np.ndarray, raw: np.ndarray, uv: np.ndarray) -> float:
     return float((np.abs(_content(img)[v, u] - raw[v, u].astype(int)).sum(axis=1) > 60).mean())
 
 
+def _cropped(bev, keep):
+    """The map as a BEV overview crops and scales it around the points `keep`, before it
+    draws anything; and its world -> pixel map."""
+    return legible_crop(bev.bev_image(), bev.to_px, keep, MIN_SIDE_M)
+
+
 def _box_outline(box) -> np.ndarray:
     x0, y0, _, y1 = box
     ys = np.arange(y0 + 5, y1 - 1)
@@ -128,8 +136,10 @@ def _check_drawing(graph, bev, kind, ref, name, info, images) -> None:
         assert proj.visible.any() and images[0].records == (obs,)
         assert _changed(images[0].image, store.rgb(obs), proj.uv[proj.visible]) > 0.8
     elif name == "trajectory":
-        uv = bev.to_px(path_points(graph.edges[ref]))
-        assert _changed(images[0].image, bev.bev_image(), uv) > 0.8
+        edge = graph.edges[ref]
+        ends = [graph.nodes[n].pose.position for n in (edge.source, edge.target)]
+        base, to_px = _cropped(bev, [*ends, *path_points(edge)])
+        assert _changed(images[0].image, base, to_px(path_points(edge))) > 0.8
         assert images[0].records == ()  # a map, drawn from no record
     elif name == "movement_rgb":
         sheet, cols = images[0].image, min(info.count, SHEET_COLUMNS)
@@ -246,13 +256,14 @@ def test_several_problems_are_reported_together_and_provided_fields_are_skipped(
 def test_workspace_accumulates_rounds_and_a_cumulative_bev_until_cleared(memory):
     ws = Workspace(max_rounds=2)
     empty = ws.bev_image(memory.graph, memory.bev)
-    assert np.array_equal(empty, memory.bev.bev_image())
+    assert np.array_equal(empty, _cropped(memory.bev, [])[0])  # the whole map, nothing drawn
+    assert min(empty.shape[:2]) == BEV_SHORT_SIDE_PX
     ws.probe(memory.retriever, _request("e1", "trajectory", query="did I pass the bed?"))
     with pytest.raises(RequestError, match="conclusion of round 1 first"):
         ws.probe(memory.retriever, _request("n0", "rgb"))
     ws.conclude("yes, e1 runs past the bed")
-    first = ws.bev_image(memory.graph, memory.bev)
-    assert (first != empty).any()
+    _, drawn = ws.bev(memory.graph, memory.bev)
+    assert [e.ref for e in drawn.edges] == ["e1"] and drawn.landmarks == ()
     with pytest.raises(RequestError, match="n9"):
         ws.probe(memory.retriever, _request("n9", "rgb"))
     ws.probe(
@@ -263,8 +274,13 @@ def test_workspace_accumulates_rounds_and_a_cumulative_bev_until_cleared(memory)
         },
     )
     ws.conclude("the lamp is left of n0")
-    second = ws.bev_image(memory.graph, memory.bev)
-    assert (second != first).sum() > 50 and ws.inspected == ["e1", "landmark_0", "n0"]
+    second, drawn = ws.bev(memory.graph, memory.bev)
+    lamp = memory.graph.landmarks["landmark_0"].position
+    keep = [p for _, p in drawn.nodes] + [lamp] + [p for e in drawn.edges for p in e.path]
+    base, to_px = _cropped(memory.bev, keep)
+    u, v = to_px(np.array([lamp]))[0].astype(int)
+    assert np.abs(second[v, u].astype(int) - base[v, u]).sum() > 60  # its square is drawn
+    assert ws.inspected == ["e1", "landmark_0", "n0"]
     with pytest.raises(RequestError, match="budget of 2 rounds"):
         ws.probe(memory.retriever, _request("n1", "rgb"))
     ws.updates.append("complete sg1: passed the bed")

@@ -199,23 +199,47 @@ def legible_bev(
     """The current level's BEV cropped to the explored cells, the agent and the points
     `keep` (world x, y, z), plus `BEV_MARGIN_M`, then scaled (nearest neighbour, so cells
     stay crisp); and the world -> pixel map of the result."""
-    img = occupancy.bev_image()
-    cells = np.argwhere(occupancy.grid.explored)
-    s = occupancy.config.bev_scale
-    pts = [occupancy.to_px(occupancy.pose.xyz)[0]]
-    pts += [occupancy.to_px(p)[0] for p in keep]
-    uv = np.vstack([cells[:, ::-1] * s, np.array(pts)]) if len(cells) else np.array(pts)
-    margin = BEV_MARGIN_M / occupancy.config.cell_m * s
+    cells = np.argwhere(occupancy.grid.explored)[:, ::-1] * occupancy.config.bev_scale
+    pts = occupancy.to_px(np.array([occupancy.pose.xyz, *keep], float))
+    uv = np.vstack([cells, pts]) if len(cells) else pts
+    margin = BEV_MARGIN_M / occupancy.config.cell_m * occupancy.config.bev_scale
+    return crop_scaled(occupancy.bev_image(), occupancy.to_px, uv, margin)
+
+
+def legible_crop(
+    image: np.ndarray, to_px: Callable[[np.ndarray], np.ndarray], keep: Sequence[Sequence[float]],
+    min_side_m: float = 0.0,
+) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:  # fmt: skip
+    """Any BEV `image` (its world -> pixel map `to_px`) cropped to the points `keep`
+    (world x, y, z) plus `BEV_MARGIN_M`, at least `min_side_m` on a side (the whole
+    image when `keep` is empty), then scaled as `legible_bev`; and the world -> pixel map
+    of the result."""
+    if not len(keep):  # nothing to keep: the whole image
+        h, w = image.shape[:2]
+        return crop_scaled(image, to_px, np.array([[0.0, 0.0], [w, h]]), 0.0)
+    per_m = float(np.linalg.norm(np.subtract(*to_px(np.array([[1.0, 0, 0], [0.0, 0, 0]])))))
+    uv = to_px(np.asarray(keep, float).reshape(-1, 3))
+    centre, half = (uv.min(axis=0) + uv.max(axis=0)) / 2, min_side_m * per_m / 2
+    uv = np.vstack([uv, centre - half, centre + half])
+    return crop_scaled(image, to_px, uv, BEV_MARGIN_M * per_m)
+
+
+def crop_scaled(
+    image: np.ndarray, to_px: Callable[[np.ndarray], np.ndarray], uv: np.ndarray, margin: float
+) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+    """`image` cropped to the pixel points `uv` plus `margin` pixels, scaled so that its
+    short side is `BEV_SHORT_SIDE_PX` (its long side at most `BEV_LONG_SIDE_MAX_PX`);
+    and the map of world points (through `to_px`) to the result's pixels."""
     u0, v0 = np.maximum(np.floor(uv.min(axis=0) - margin), 0).astype(int)
     u1, v1 = np.ceil(uv.max(axis=0) + margin).astype(int)
-    crop = img[v0 : min(v1, img.shape[0]), u0 : min(u1, img.shape[1])]
+    crop = image[v0 : min(v1, image.shape[0]), u0 : min(u1, image.shape[1])]
     h, w = crop.shape[:2]
     k = min(BEV_SHORT_SIDE_PX / min(h, w), BEV_LONG_SIDE_MAX_PX / max(h, w))
     size = (max(1, round(w * k)), max(1, round(h * k)))
     scaled = cv2.resize(crop, size, interpolation=cv2.INTER_NEAREST)
     offset = np.array([u0, v0], float)
 
-    def to_px(points_xyz: np.ndarray) -> np.ndarray:
-        return (occupancy.to_px(points_xyz) - offset) * k
+    def scaled_px(points_xyz: np.ndarray) -> np.ndarray:
+        return (to_px(points_xyz) - offset) * k
 
-    return np.ascontiguousarray(scaled), to_px
+    return np.ascontiguousarray(scaled), scaled_px

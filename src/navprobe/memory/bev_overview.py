@@ -16,7 +16,13 @@ import numpy as np
 
 from navprobe.core.geometry import Pose
 from navprobe.drawing.marks import labelled_square, numbered_circle
-from navprobe.mapping.overlays import BevEdge, BevTwin
+from navprobe.mapping.overlays import (
+    BEV_CIRCLE_PX,
+    BEV_LABEL_SCALE,
+    BevEdge,
+    BevTwin,
+    legible_crop,
+)
 from navprobe.memory.evidence_images import (
     EvidenceImage,
     Shown,
@@ -27,6 +33,8 @@ from navprobe.memory.evidence_images import (
 )
 from navprobe.memory.evidence_records import as_xyz, as_xyz_points, path_points
 from navprobe.memory.graph import EpisodicGraph, TransitionEdge
+
+MIN_SIDE_M = 8.0  # the cropped map spans at least this much, so that it keeps its context
 
 
 class BevCanvas(Protocol):
@@ -51,26 +59,33 @@ def bev_overview_twin(
     graph: EpisodicGraph, bev: BevCanvas, refs: Iterable[str]
 ) -> tuple[np.ndarray, BevTwin]:
     """`bev_overview` and the twin of what it draws (the agent's pose: the latest pose
-    of the map, drawn as its arrow)."""
-    img = np.array(bev.bev_image(), np.uint8, copy=True)
+    of the map, drawn as its arrow). The map is cropped around the drawn entities and the
+    agent, at least `MIN_SIDE_M` on a side, and scaled before anything is drawn on it
+    (`mapping.overlays.legible_crop`), so that it is meant to be sent at its own size."""
     refs = list(refs)
     edges = [graph.edges[r] for r in refs if r in graph.edges]
-    for edge in edges:
-        draw_path(img, bev.to_px(path_points(edge)))
-    for ref in (r for r in refs if r in graph.landmarks):
-        uv = bev.to_px(np.array([graph.landmarks[ref].position]))[0]
-        labelled_square(img, uv, f"L{ref_number(ref)}", half=5, fill=landmark_color(ref))
-    nodes = [r for r in refs if r in graph.nodes] + [n for e in edges for n in (e.source, e.target)]
-    for ref in dict.fromkeys(nodes):
-        uv = bev.to_px(np.array([graph.nodes[ref].pose.position]))[0]
-        numbered_circle(img, uv, ref_number(ref), radius=9)
     lms = [graph.landmarks[r] for r in refs if r in graph.landmarks]
+    nodes = [r for r in refs if r in graph.nodes] + [n for e in edges for n in (e.source, e.target)]
+    nodes = list(dict.fromkeys(nodes))
+    agent = _agent_pose(bev)
+    keep = [graph.nodes[n].pose.position for n in nodes] + [lm.position for lm in lms]
+    keep += [p for e in edges for p in path_points(e)] + ([agent.xyz] if agent else [])
+    img, to_px = legible_crop(bev.bev_image(), bev.to_px, keep, MIN_SIDE_M)
+    for edge in edges:
+        draw_path(img, to_px(path_points(edge)))
+    for lm in lms:
+        labelled_square(img, to_px(np.array([lm.position]))[0], f"L{ref_number(lm.landmark_id)}",
+                        half=9, fill=landmark_color(lm.landmark_id),
+                        scale=BEV_LABEL_SCALE)  # fmt: skip
+    for ref in nodes:
+        uv = to_px(np.array([graph.nodes[ref].pose.position]))[0]
+        numbered_circle(img, uv, ref_number(ref), radius=BEV_CIRCLE_PX)
     twin = BevTwin(
-        nodes=tuple((r, as_xyz(graph.nodes[r].pose.position)) for r in dict.fromkeys(nodes)),
+        nodes=tuple((r, as_xyz(graph.nodes[r].pose.position)) for r in nodes),
         edges=tuple(BevEdge(e.edge_id, e.source, e.target, as_xyz_points(path_points(e)))
                     for e in edges),
         landmarks=tuple((lm.landmark_id, lm.category, as_xyz(lm.position)) for lm in lms),
-        agent=_agent_pose(bev),
+        agent=agent,
     )  # fmt: skip
     return img, twin
 

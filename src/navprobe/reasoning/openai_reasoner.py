@@ -133,7 +133,7 @@ class OpenAIReasoner:
         prefix = "stored view " if ctx.stored else "current view "
         images = _views(ctx.node_id, ctx.views, prefix)
         if ctx.bev is not None:
-            images.append((INSPECTED_BEV, ctx.bev))  # as the executive is shown it
+            images.append((INSPECTED_BEV, _legible(ctx.bev)))  # as the executive is shown it
         return self._ask("skill_policy", SkillReply, fields, images, check)
 
     def grounder(
@@ -226,7 +226,7 @@ def _executive_images(ctx: ExecutiveContext) -> Captioned:
     images += _views(ctx.node_id, ctx.views, "current view ")
     images += [(f"approach move frame {k}", f) for k, f in enumerate(ctx.approach_frames, 1)]
     if ctx.inspected_bev is not None:
-        images.append((INSPECTED_BEV, ctx.inspected_bev))
+        images.append((INSPECTED_BEV, _legible(ctx.inspected_bev)))
     return images
 
 
