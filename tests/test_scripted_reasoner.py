@@ -38,6 +38,7 @@ from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore
 from navprobe.memory.retrieval import Retriever, Workspace
 from navprobe.memory.task_state import TaskState
+from navprobe.memory.working_memory import WorkingMemory
 from navprobe.perception.detector import SensorDetector
 from navprobe.perception.panorama import capture_panorama
 from navprobe.reasoning.contexts import (
@@ -51,6 +52,7 @@ from navprobe.reasoning.contexts import (
 )
 from navprobe.reasoning.roles import Backtrack, GoToWaypoint, Stop, VerticalMove
 from navprobe.reasoning.scripted.instruction import OBJECT_WORDS, route_objectives
+from navprobe.reasoning.scripted.known import POSITION_KEY
 from navprobe.reasoning.scripted.reasoner import ScriptedReasoner
 from navprobe.sim.episodes import iter_episodes
 from test_memory_graph import CAMERA, start_views
@@ -522,6 +524,39 @@ def test_objectnav_doubts_a_single_weak_sighting_then_commits_and_stops(views):
     ]
     replies, _ = run_rounds(w, node, state, terminal_check=True, **bed)
     assert replies[-1].terminal == "done" and not state.agenda
+
+
+def _committed_to_a_bed(w: World) -> tuple[str, TaskState]:
+    """An ObjectNav episode whose agenda is down to stopping at a verified bed."""
+    bed = {"goal": "find a bed", "kind": "objectnav"}
+    state = TaskState.for_objectnav("bed")
+    run_rounds(w, w.place(0, 0), state, **bed)
+    for x, z in ((0.0, -3.0), (0.8, -5.4)):
+        node = w.move(x, z, [det("bed", 1.1, -6.1, score=0.95)])
+        run_rounds(w, node, state, **bed)
+    assert [s.content for s in state.agenda] == ["stop close to landmark_0 (bed)"]
+    return node, state
+
+
+def test_objectnav_judges_the_distance_to_the_target_by_what_the_views_show_now(views):
+    w = world(views)
+    node, state = _committed_to_a_bed(w)
+    w.knowledge.add("landmark_0", f"{POSITION_KEY} (3.0, -8.0)", node)  # an old, far estimate
+    replies, _ = run_rounds(w, node, state, terminal_check=True, goal="find a bed",
+                            kind="objectnav")  # fmt: skip
+    assert replies[-1].terminal == "done"  # the bed in view is 0.8 m away
+
+
+def test_objectnav_does_not_stay_again_where_the_stop_was_not_confirmed(views):
+    w = world(views)
+    node, state = _committed_to_a_bed(w)
+    bed = {"goal": "find a bed", "kind": "objectnav"}
+    stay = _skill(w, node, state, **bed).action
+    assert isinstance(stay, Stop) and stay.approach == "stay"
+    refused = WorkingMemory()
+    refused.add("terminal_check", "continue: the stop at 'stay' is not confirmed here")
+    closer = _skill(w, node, state, working_memory=refused, **bed).action
+    assert isinstance(closer, Stop) and closer.approach == "to landmark_0"
 
 
 def test_objectnav_explores_towards_an_unvisited_indicator_of_the_targets_room(views):

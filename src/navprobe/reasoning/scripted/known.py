@@ -95,7 +95,8 @@ class KnownEdge:
 class KnownLandmark:
     """A landmark: class, detections, the places it was seen from; its mean position
     and kept sightings ((node, view, score)) when shown; `estimate` is a position read
-    from a current view's depth (one detection, not the mean)."""
+    from a current view's depth (one detection, not the mean). `where` it is: what the
+    current views show first (a fresh sighting, as every role sees it), else the mean."""
 
     landmark_id: str
     category: str
@@ -108,7 +109,7 @@ class KnownLandmark:
 
     @property
     def where(self) -> Vec3 | None:
-        return self.position if self.position is not None else self.estimate
+        return self.estimate if self.estimate is not None else self.position
 
 
 @dataclass
@@ -129,8 +130,8 @@ class Known:
         self.needs.setdefault(ref, fields)
 
     def position(self, ref: str, ask: bool = True) -> Vec3 | None:
-        """A landmark's position (mean of its detections, else a current view's
-        estimate); unknown: None, and (with `ask`) the need for its record."""
+        """A landmark's position (`KnownLandmark.where`); unknown: None, and (with
+        `ask`) the need for its record."""
         lm = self.landmarks.get(ref)
         if lm is None:
             return None

@@ -161,13 +161,18 @@ def _go(direction: str, subgoal_id: str, reason: str) -> GoToWaypoint:
 def approach(
     ctx: SkillContext, scene: Scene, ref: str | None, limit: float, subgoal_id: str
 ) -> SkillAction:
-    """Stop at a confirmed objective: stay when within `limit`, walk to a waypoint that
-    is clearly closer to it, else approach it before stopping."""
+    """Stop at a confirmed objective: stay when within `limit` (unless the terminal check
+    of this decision found the stop here not confirmed: then approach it), walk to a
+    waypoint that is clearly closer to it, else approach it before stopping."""
     if ref is None or ref not in scene.known.landmarks:
         return Stop(type="Stop", approach="stay", reason="the stop objective is here")
     d, label = scene.distance(ref), scene.label(ref)
-    if d <= limit:
+    refused = ctx.working_memory.of("terminal_check")
+    if d <= limit and not refused:
         return Stop(type="Stop", approach="stay", reason=f"{label} is {d:.1f} m away")
+    if d <= limit:
+        why = f"{label} is {d:.1f} m away, but the stop here was not confirmed"
+        return Stop(type="Stop", approach=f"to {ref}", reason=why)
     point, gain = scene.position(ref), scene.config.closer_m
     if any(ground_distance(c.position, point) < d - gain for c in ctx.candidates):
         return _go(f"towards {label}", subgoal_id, f"{label} is {d:.1f} m away; getting closer")
