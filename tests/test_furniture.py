@@ -1,11 +1,13 @@
-"""Furniture catalogue (`navprobe.sim.furniture`): coverage, bounds, rotation, determinism."""
+"""Furniture catalogue (`navprobe.sim.furniture_*`): coverage, bounds, rotation, determinism."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from navprobe.sim.furniture import MODELS, build_furniture, footprint, front_direction
+from navprobe.sim.furniture_mesh import build_furniture
+from navprobe.sim.furniture_models import MODELS
+from navprobe.sim.furniture_placement import footprint, front_direction
 from navprobe.sim.scene import FURNITURE_CATEGORIES, BoxScene, SceneBuilder
 
 CENTER = (3.0, -2.0)  # world x, z of the footprint centre, metres

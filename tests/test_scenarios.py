@@ -26,13 +26,22 @@ from navprobe.reasoning.scripted.instruction import route_objectives
 from navprobe.reasoning.scripted.reasoner import ScriptedReasoner
 from navprobe.sim import scenarios as S
 from navprobe.sim.house import HouseSpec
+from navprobe.sim.scenario_params import PARAMS, house_and_sim
+from navprobe.sim.scenario_pass import search_pass
+from navprobe.sim.scenario_seen_early import (
+    AWAY_DEG,
+    first_heading,
+    nearest_door,
+    search_seen_early,
+)
+from navprobe.sim.scenario_turn import search_turn
 from navprobe.sim.simulator import Action
 
 CAM = CameraConfig(width=320, height=180)
 
 
 def _house(spec):
-    return S.house_and_sim(HouseSpec.parse(spec.scene_id).seed, spec.kind)
+    return house_and_sim(HouseSpec.parse(spec.scene_id).seed, spec.kind)
 
 
 def _side_at_closest(locs: np.ndarray, point) -> tuple[int, str]:
@@ -56,7 +65,7 @@ def test_the_cross_product_convention_matches_the_agents_left():
 @pytest.mark.parametrize("name", list(S.SCENARIOS))
 def test_generation_is_deterministic(name):
     first = S.scenario(name)
-    S.house_and_sim.cache_clear()  # rebuild the house and simulator from the seed
+    house_and_sim.cache_clear()  # rebuild the house and simulator from the seed
     assert S.scenario(name) == first
     assert first.info["scenario"] == name and first.episode_id == name
 
@@ -173,7 +182,7 @@ def frontiers_lead_away(spec) -> bool:
     start panorama's map both lead 90 deg or more away from the way to the target."""
     _, sim = _house(spec)
     points = [vp for g in spec.object_goals for vp in g.view_points]
-    to_goal = S.first_heading(sim, np.asarray(spec.start_position), points)
+    to_goal = first_heading(sim, np.asarray(spec.start_position), points)
     largest, nearest = _frontier_headings(spec, _start_panorama(spec))
     return _off_deg(largest, to_goal) >= 90 and _off_deg(nearest, to_goal) >= 90
 
@@ -198,11 +207,11 @@ def test_the_objectnav_target_is_seen_from_the_start_while_exploration_leads_awa
         for d in found
     )  # a true detection, located at the target
     # the shortest path to the target against the first exploration directions
-    to_goal = S.first_heading(sim, start, list(goal.view_points))
+    to_goal = first_heading(sim, start, list(goal.view_points))
     largest, nearest = _frontier_headings(spec, pano)
     assert _off_deg(largest, to_goal) >= 90 and _off_deg(nearest, to_goal) >= 90
-    door = S.nearest_door(house, sim, start)
-    assert _off_deg(heading_to(start, door[1]), to_goal) >= S.AWAY_DEG
+    door = nearest_door(house, sim, start)
+    assert _off_deg(heading_to(start, door[1]), to_goal) >= AWAY_DEG
     assert _off_deg(quat_to_yaw(spec.start_rotation), heading_to(start, door[1])) < 1.0
 
 
@@ -210,14 +219,14 @@ def test_the_objectnav_target_is_seen_from_the_start_while_exploration_leads_awa
 
 
 def test_the_route_searches_find_the_written_parameters():
-    assert S.search_turn("after") == S.PARAMS["turn_after_room"]
-    assert S.search_pass() == S.PARAMS["pass_left"]
+    assert search_turn("after") == PARAMS["turn_after_room"]
+    assert search_pass() == PARAMS["pass_left"]
 
 
 @pytest.mark.slow
 def test_the_slower_searches_find_the_written_parameters():
-    assert S.search_turn("before") == S.PARAMS["turn_before_room"]
-    assert S.search_seen_early(accept=frontiers_lead_away) == S.PARAMS["seen_early"]
+    assert search_turn("before") == PARAMS["turn_before_room"]
+    assert search_seen_early(accept=frontiers_lead_away) == PARAMS["seen_early"]
 
 
 # -- datasets and the agent --------------------------------------------------------------

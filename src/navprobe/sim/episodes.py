@@ -19,7 +19,7 @@ from navprobe.core.episode import EpisodeSpec, ObjectGoal
 from navprobe.core.geometry import heading_to, wrap_angle, yaw_to_quat
 from navprobe.sim.follower import ShortestPathFollower
 from navprobe.sim.furnish import OBJECTNAV_TARGETS, PlacedObject
-from navprobe.sim.furniture import front_direction
+from navprobe.sim.furniture_placement import front_direction
 from navprobe.sim.house import House, generate_house
 from navprobe.sim.instructions import RouteEvent, describe_route
 from navprobe.sim.raycast import first_hits
@@ -55,7 +55,7 @@ def _random_cell(sim: Simulator, rng: np.random.Generator, room=None) -> np.ndar
     return np.array([x, grid.surface_y(x, z, floor), z])
 
 
-def _in_front_of(sim: Simulator, obj: PlacedObject) -> np.ndarray | None:
+def in_front_of(sim: Simulator, obj: PlacedObject) -> np.ndarray | None:
     """A navigable point about 0.5 m in front of an object, on its floor."""
     dx, dz = front_direction(obj.facing)
     cx, _, cz = obj.center
@@ -89,7 +89,7 @@ def follow(sim: Simulator, start: np.ndarray, yaw: float, goal: np.ndarray, radi
 # --- VLN -------------------------------------------------------------------------------
 
 
-def _turn_events(actions: list[int], turn_deg: float) -> list[RouteEvent]:
+def turn_events(actions: list[int], turn_deg: float) -> list[RouteEvent]:
     """Net turns of at least 60 deg between straight stretches of >= 1 m."""
     events, acc, since, start_idx, loc = [], 0.0, 0.0, 0, 0
     for a in actions:
@@ -112,7 +112,7 @@ def _turn_events(actions: list[int], turn_deg: float) -> list[RouteEvent]:
     return events
 
 
-def _room_events(house: House, sim: Simulator, locs: np.ndarray) -> list[RouteEvent]:
+def room_events(house: House, sim: Simulator, locs: np.ndarray) -> list[RouteEvent]:
     rooms = []
     for k, p in enumerate(locs):
         r = house.room_at(p[0], p[2], sim.grid.floor_of(p))
@@ -141,10 +141,10 @@ def _pass_events(house, sim, locs, goal_obj, rng) -> list[RouteEvent]:
     for obj in house.objects:
         if obj.category not in LANDMARKS or obj is goal_obj:
             continue
-        near = [k for k, p in enumerate(locs) if _beside(house, sim, obj, p)]
+        near = [k for k, p in enumerate(locs) if beside(house, sim, obj, p)]
         if near and 3 <= near[0] <= len(locs) - 4:
             k = near[len(near) // 2]
-            found.append(RouteEvent(k, "pass", obj.category, _side(locs, k, obj)))
+            found.append(RouteEvent(k, "pass", obj.category, passing_side(locs, k, obj)))
     same = {}
     for ev in found:  # a category that appears twice is ambiguous: keep neither
         same.setdefault(ev.subject, []).append(ev)
@@ -153,7 +153,7 @@ def _pass_events(house, sim, locs, goal_obj, rng) -> list[RouteEvent]:
     return unique[:2]
 
 
-def _beside(house: House, sim: Simulator, obj: PlacedObject, p) -> bool:
+def beside(house: House, sim: Simulator, obj: PlacedObject, p) -> bool:
     """True when position `p` is in the object's room and within 1.2 m of it."""
     floor = sim.grid.floor_of(p)
     room = house.room_at(p[0], p[2], floor)
@@ -169,7 +169,7 @@ def _rect_dist(rect, x: float, z: float) -> float:
     return math.hypot(dx, dz)
 
 
-def _side(locs: np.ndarray, k: int, obj: PlacedObject) -> str:
+def passing_side(locs: np.ndarray, k: int, obj: PlacedObject) -> str:
     a, b = locs[max(k - 1, 0)], locs[min(k + 1, len(locs) - 1)]
     h = heading_to(a, b)
     rel = wrap_angle(heading_to(locs[k], np.asarray(obj.center)) - h)
@@ -186,7 +186,7 @@ def vln_episode(house: House, sim: Simulator, rng: np.random.Generator, episode_
         if start is None or not objs:
             continue
         goal_obj = objs[int(rng.integers(len(objs)))]
-        goal = _in_front_of(sim, goal_obj)
+        goal = in_front_of(sim, goal_obj)
         if goal is None:
             continue
         d = sim.geodesic_distance(start, goal)
@@ -200,20 +200,21 @@ def vln_episode(house: House, sim: Simulator, rng: np.random.Generator, episode_
         ambiguous = sum(o.category == goal_obj.category and o.room == goal_room for o in objs) > 1
         subject = house.rooms[goal_room].type if ambiguous else goal_obj.category
         stop = RouteEvent(len(locs) - 1, "stop", subject, relation="in" if ambiguous else "near")
-        events = _room_events(house, sim, locs) + _turn_events(actions, sim.config.turn_deg)
+        events = room_events(house, sim, locs) + turn_events(actions, sim.config.turn_deg)
         events += _pass_events(house, sim, locs, goal_obj, rng)
         events = [*sorted(events, key=lambda e: e.index), stop]
         return EpisodeSpec(
             episode_id=str(episode_id), trajectory_id=episode_id, scene_id=house.spec.scene_id,
             kind="vln", start_position=tuple(start), start_rotation=yaw_to_quat(yaw),
             instruction=describe_route(events, rng), goal_position=tuple(goal), goal_radius=3.0,
-            reference_path=tuple(map(tuple, _sparse(locs))), gt_locations=tuple(map(tuple, locs)),
-            gt_actions=tuple(actions), geodesic_distance=round(d, 4),
+            reference_path=tuple(map(tuple, reference_waypoints(locs))),
+            gt_locations=tuple(map(tuple, locs)), gt_actions=tuple(actions),
+            geodesic_distance=round(d, 4),
         )  # fmt: skip
     return None
 
 
-def _sparse(locs: np.ndarray, every: int = 8) -> np.ndarray:
+def reference_waypoints(locs: np.ndarray, every: int = 8) -> np.ndarray:
     """Reference waypoints about 2 m apart (as R2R's), always with start and end."""
     idx = sorted({*range(0, len(locs), every), len(locs) - 1})
     return locs[idx]

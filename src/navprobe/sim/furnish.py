@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from navprobe.sim.furniture import MODELS, build_furniture, footprint, front_direction
+from navprobe.sim.furniture_mesh import build_furniture
+from navprobe.sim.furniture_models import MODELS
+from navprobe.sim.furniture_placement import footprint, front_direction
 from navprobe.sim.layout import FloorPlan, Rect, Room
 from navprobe.sim.plan import WALL_T, enclosure, landing
 from navprobe.sim.scene import SceneBuilder
