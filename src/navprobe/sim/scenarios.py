@@ -20,8 +20,8 @@ This module is their catalogue; each scenario is built in its own module
 route assembly of `scenario_routes`. The fixed parameters (house seed, endpoints) were
 found once by each module's `search_*` function with the simulator's own navigation
 (`find_all()` re-runs them, about a minute in all) and are written in
-`scenario_params.PARAMS`; `scenario_facts.facts(name)` recomputes, from the house's
-ground truth, the property each scenario claims. The episodes are rebuilt from those
+`scenario_params.PARAMS` (tests/test_scenarios.py checks, from the house's ground
+truth, the property each scenario claims). The episodes are rebuilt from those
 parameters, deterministically. Datasets: `builtin:scenario:<name>`,
 `builtin:scenario:vln`, `builtin:scenario:objectnav`.
 """
