@@ -15,7 +15,7 @@ import pytest
 from eval_fixtures import die_on_episode_1, small_settings, vln_episodes
 from navprobe.eval.costs import load_prices, trace_costs
 from navprobe.eval.executors import LocalExecutor, check_ray_address, make_executor
-from navprobe.eval.plan import parse_ablations, parse_resolution
+from navprobe.eval.plan import EvalRequest, parse_ablations, parse_resolution, prepare
 from navprobe.eval.result_log import TORN_SUFFIX, ResultLog, row_key
 from navprobe.eval.results import read_results
 from navprobe.eval.runner import CodeChanged, evaluate
@@ -188,6 +188,18 @@ def test_option_parsing_refuses_bad_values():
         make_executor("slurm", 1)
     with pytest.raises(ValueError, match="--ray-address needs"):
         make_executor("local", 1, "127.0.0.1:1")
+
+
+def test_the_action_budget_is_a_hashed_setting_of_each_configuration(tmp_path):
+    request = EvalRequest(dataset="builtin:vln:1:100", runs=1, out=tmp_path, max_actions=2000)
+    plans = [prepare(request), prepare(dataclasses.replace(request, max_actions=500))]
+    for plan in plans:
+        plan.executor.close()
+    longer, default = (p.settings[0] for p in plans)
+    assert longer.agent.max_actions == 2000 and default.agent.max_actions == 500
+    assert longer.config_hash != default.config_hash
+    with pytest.raises(ValueError, match="--max-actions must be at least 1"):
+        prepare(dataclasses.replace(request, max_actions=0))
 
 
 def test_a_ray_address_that_does_not_answer_is_named():

@@ -62,6 +62,7 @@ def evaluate(
     cache_path: Path = typer.Option(None, help="SQLite cache file (default OUT/cache.sqlite)"),
     prices: Path = typer.Option(None, help="YAML {model: {prompt, completion}} in USD/1M tok"),
     max_decisions: int = typer.Option(40, help="decision budget per episode"),
+    max_actions: int = typer.Option(500, help="action budget per episode"),
     index_geometry: bool = INDEX_GEOMETRY,
     resolution: str = typer.Option("960x540", help="camera WIDTHxHEIGHT"),
     seed: int = typer.Option(DEFAULT_SEED, help="base seed (detector noise, random baseline)"),
@@ -95,6 +96,7 @@ def evaluate(
         if config is None:
             chosen = dict(reasoner=reasoner, backend=mo.resolve_backend(reasoner, model_config,
                           overrides), ablation=ablation, max_decisions=max_decisions,
+                          max_actions=max_actions,
                           index_geometry=index_geometry,
                           resolution=resolution, seed=seed, detector=detector,
                           yolo_weights=yolo_weights)  # fmt: skip

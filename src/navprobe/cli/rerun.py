@@ -30,8 +30,8 @@ MODEL_FLAGS = ("reasoner", "model_config", "model", "reasoning_effort", "max_tok
 RUN_SET_BY_FILE = ("episode", *MODEL_FLAGS, "base_url", "api_key_env", "model_timeout",
                    "token_param", "ablation", "index_geometry", "max_decisions", "cache",
                    "cache_path", "seed", "detector", "yolo_weights")  # fmt: skip
-EVAL_SET_BY_FILE = (*MODEL_FLAGS, "ablation", "index_geometry", "max_decisions", "resolution",
-                    "seed", "detector", "yolo_weights")  # fmt: skip
+EVAL_SET_BY_FILE = (*MODEL_FLAGS, "ablation", "index_geometry", "max_decisions", "max_actions",
+                    "resolution", "seed", "detector", "yolo_weights")  # fmt: skip
 UNHASHED = ("config_hash", "model_in_use")  # written beside the configuration, not in it
 
 

@@ -46,6 +46,7 @@ class EvalRequest:
     cache_path: Path | None = None
     prices: Path | None = None
     max_decisions: int = 40
+    max_actions: int = 500  # the episode's action budget
     index_geometry: bool = False  # metric geometry in the memory index
     resolution: str = "960x540"
     seed: int = DEFAULT_SEED
@@ -76,6 +77,7 @@ def prepare(req: EvalRequest) -> EvalPlan:
     opts = ReasonerOptions(name=req.reasoner, backend=req.backend, cache_mode=req.cache,
                            cache_path=req.cache_path)  # fmt: skip
     agents = [req.agent] if req.agent else [AgentConfig(ablation=a, max_decisions=req.max_decisions,
+                                                        max_actions=req.max_actions,
                                                         index_geometry=req.index_geometry)
                                             for a in parse_ablations(req.ablation)]  # fmt: skip
     settings = [
@@ -97,6 +99,8 @@ def _check_options(req: EvalRequest) -> None:
         raise ValueError(f"--limit must be at least 1, got {req.limit}")
     if req.max_decisions < 1:
         raise ValueError(f"--max-decisions must be at least 1, got {req.max_decisions}")
+    if req.max_actions < 1:
+        raise ValueError(f"--max-actions must be at least 1, got {req.max_actions}")
     if req.reasoner not in REASONERS:
         raise ValueError(f"--reasoner must be one of {', '.join(REASONERS)}, got {req.reasoner!r}")
     if req.reasoner == "openai" and req.backend is None:
