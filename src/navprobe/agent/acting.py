@@ -26,7 +26,7 @@ from navprobe.mapping.fss import Candidate, sample_candidates, sample_stop_candi
 from navprobe.mapping.overlays import BevEdge, BevTwin, draw_bev_twin, draw_views
 from navprobe.memory.bev_overview import bev_overview_twin
 from navprobe.memory.ekm import apply_operations, ekm_context
-from navprobe.memory.evidence_records import path_points
+from navprobe.memory.evidence_records import as_xyz_points, path_points
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import EkmContext, GroundContext, SkillContext
 from navprobe.reasoning.reasoner import Reasoner
@@ -243,8 +243,7 @@ def _bev(mem: EpisodeMemory, place: Place, cands: Sequence[Candidate]) -> Bev:
     lm_ids = [d.landmark_id for d in g.nodes[place.node_id].detections]
     lm_ids += [r for r in mem.inspected if r in g.landmarks]
     lms = {r: g.landmarks[r] for r in dict.fromkeys(lm_ids) if r in g.landmarks}
-    drawn = [BevEdge(e.edge_id, e.source, e.target, tuple(map(tuple, path_points(e))))
-             for e in edges]  # fmt: skip
+    drawn = [BevEdge(e.edge_id, e.source, e.target, as_xyz_points(path_points(e))) for e in edges]
     return Bev(*draw_bev_twin(
         mem.occupancy, cands, {n: g.nodes[n].pose.position for n in dict.fromkeys(nodes)},
         [(r, lm.position) for r, lm in lms.items()], {r: lm.category for r, lm in lms.items()},
