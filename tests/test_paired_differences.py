@@ -9,12 +9,13 @@ import json
 import numpy as np
 import pytest
 
+from navprobe.eval.console_tables import keyed, short_keys
 from navprobe.eval.labeller import RuleLabeller
 from navprobe.eval.paired import difference_table, episode_values, paired_difference
 from navprobe.eval.report import build_report, write_report
 from navprobe.eval.results import Group, group_results
 from navprobe.eval.tables import OBJECTNAV_METRICS
-from navprobe.viz.table_model import cell_text
+from navprobe.viz.table_model import Num, Table, cell_text
 
 SR = OBJECTNAV_METRICS[0]
 
@@ -103,3 +104,14 @@ def test_the_report_holds_the_difference_table_and_its_figures(tmp_path):
 def test_a_single_configuration_has_no_difference_table():
     g = _groups([_row("a", "full", 0, 0, 1.0)])
     assert difference_table("builtin-objectnav", list(g.values())) is None
+
+
+def test_a_configuration_has_one_short_key_in_the_results_and_the_differences_tables():
+    name = "no_task_state · scripted · 44b2699f"
+    results = Table("results_builtin_vln", "builtin-vln: results", ["configuration", "SR"],
+                    [[name, Num(1.0)]])  # fmt: skip
+    differences = Table("differences_builtin_vln", "builtin-vln: difference from full",
+                        ["configuration", "ΔSR"], [[name, Num(-1.0)]])  # fmt: skip
+    keys = short_keys([results, differences])
+    assert keys == {f"builtin-vln · {name}": "A"}
+    assert keyed(differences, keys).rows[0][0] == "A"

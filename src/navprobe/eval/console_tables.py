@@ -23,7 +23,7 @@ from navprobe.viz.table_model import Num, Stat, Table, cell_text
 
 KEY_WIDTH = 12  # first-column names longer than this (characters) are printed as keys
 BORDER = 3  # characters a column adds to its content in a boxed table: 2 padding + 1 rule
-PER_BENCHMARK = ("results_", "ablation_")  # slugs of tables titled "<benchmark>: ..."
+PER_BENCHMARK = ("results_", "ablation_", "differences_")  # tables titled "<benchmark>: ..."
 
 
 def print_tables(tables: Sequence[Table], console: Console, full_tables: str) -> None:
