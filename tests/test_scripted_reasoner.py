@@ -482,7 +482,9 @@ def test_terminal_check_answers_done_only_with_the_stop_constraint_met(views):
     )
 
 
-def test_no_task_state_works_from_the_instruction_with_no_ops(views):
+def test_no_task_state_re_establishes_the_route_step_from_memory_every_decision(views):
+    """Nothing is kept between decisions: the second decision replays the route from n0,
+    retrieving the moves and the sofa it needs, and finds step 1 done at n1."""
     w = world(views)
     w.place(0, 0)
     node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
@@ -490,10 +492,12 @@ def test_no_task_state_works_from_the_instruction_with_no_ops(views):
     assert all(r.task_ops == [] for r in replies)
     assert replies[0].retrieval is not None and replies[1].conclusion is not None
     assert replies[-1].assessment.startswith(f"[step 2/3 since {node}]")
-    w.knowledge.add("e0", f"taken to pursue: {replies[-1].assessment[:160]}", node)
-    w.move(-3, -4)  # a left turn: step 2 is done next decision, once e1 is retrieved
+    assert not w.knowledge.items("e0")  # nothing written for the next decision
+    w.move(-3, -4)  # a left turn
     replies, _ = run_rounds(w, "n2", None)
-    assert [i.ref for i in replies[0].retrieval.items] == ["e1"]
+    assert all(r.task_ops == [] for r in replies)
+    assert sorted(i.ref for i in replies[0].retrieval.items) == ["e0", "e1", "landmark_0"]
+    assert f"step 1 done at {node}" in replies[-1].assessment
     assert replies[-1].assessment.startswith("[step 3/3 since n2]")
 
 

@@ -119,7 +119,7 @@ def heading_changes(scene: Scene, t: Trail,
         yaw = next((y for y in out if y is not None), None)
     out = []
     for e in moves:
-        path = scene.known.path(e.edge_id)
+        path = scene.known.path(e.edge_id, scene.asks)
         if path is not None and yaw is not None:
             out.append((e, turn_deg(yaw, travel_yaw(path))))
         elif e.turn_deg is not None and e.source == start.node_id:

@@ -5,7 +5,7 @@ would need retrieved when the geometry is not shown."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from navprobe.core.geometry import Pose
 from navprobe.memory.evidence_records import ground_distance
@@ -19,16 +19,28 @@ ASKED = 3  # landmarks of a class whose records one judgement asks for at most
 
 @dataclass(frozen=True)
 class Scene:
-    """Memory as shown, seen from the place `node_id` with the agent standing at `pose`."""
+    """Memory as shown, seen from the place `node_id` with the agent standing at `pose`;
+    or, with `until`, as of the earlier place `until` (the trail ends there, and no
+    look-up notes a need: what is not shown then counts as not seen)."""
 
     known: Known
     node_id: str
     pose: Pose
     config: ScriptedConfig
+    until: str | None = None
+
+    def at(self, node_id: str) -> Scene:
+        """The scene as of an earlier place, the agent standing at its base when shown."""
+        node = self.known.nodes[node_id]
+        return replace(self, node_id=node_id, pose=node.pose or self.pose, until=node_id)
+
+    @property
+    def asks(self) -> bool:
+        return self.until is None
 
     def position(self, ref: str, ask: bool = True) -> Vec3 | None:
         """A landmark's position, None when not shown (then, with `ask`, a need)."""
-        return self.known.position(ref, ask)
+        return self.known.position(ref, ask and self.asks)
 
     def distance(self, ref: str, ask: bool = True) -> float:
         """Ground distance from the agent to a landmark (inf when its position is unknown)."""
@@ -40,7 +52,7 @@ class Scene:
         `ask`, those whose position is not shown become needs (the `ASKED` latest)."""
         found = [lm for lm in self.known.landmarks.values() if lm.category == category]
         unplaced = [lm for lm in found if lm.where is None]
-        for lm in unplaced[-ASKED:] if ask else ():
+        for lm in unplaced[-ASKED:] if ask and self.asks else ():
             self.known.need(lm.landmark_id, ("rgb",))
         shown = [lm for lm in found if lm.where is not None]
         return sorted(shown, key=lambda lm: self.distance(lm.landmark_id, ask=False))
@@ -64,13 +76,15 @@ class Scene:
                 if p is not None and ground_distance(p, node.position) <= radius:
                     seen.append(lm.category)
             return guess_room(seen)
-        if ask and node.landmarks:
+        if ask and self.asks and node.landmarks:
             self.known.need(node_id, ("landmarks",))
         tied = [self.known.landmarks[r].category for r in node.landmarks
                 if r in self.known.landmarks]  # fmt: skip
         return guess_room(tied)
 
     def trail(self, start: str, end: str | None = None, ask: bool = True) -> Trail:
-        """The agent's trail from place `start`; up to where it stands now unless `end`."""
+        """The agent's trail from place `start`; up to where it stands now unless `end`
+        (or, as of an earlier place, up to that place)."""
+        end = end or self.until
         extra = () if end is not None else (self.pose,)
-        return trail(self.known, start, end, extra, ask)
+        return trail(self.known, start, end, extra, ask and self.asks)

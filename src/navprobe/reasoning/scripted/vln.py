@@ -3,16 +3,16 @@
 With a task state it pursues agenda[0], mirrors its findings as predicates, verifies a
 confirmed step by retrieval before completing it, abandons a step after `patience`
 places, and reopens a completed pass whose landmark is re-estimated off the path.
-Without one (`no_task_state`) it re-reads the instruction every decision; its place in
-the route is the tag `[step k/N since n<i>]` that opens its assessment, read back from
-the knowledge of the latest move (where the agent notes what each move pursued).
+Without one (`no_task_state`) nothing of its earlier decisions is kept: every decision
+it re-establishes its place in the route from memory as shown (`replay`), retrieving
+what that needs, and opens its assessment with the tag `[step k/N since n<i>]` that the
+skill policy reads.
 """
 
 from __future__ import annotations
 
 import re
 
-from navprobe.memory.index import MemoryIndex
 from navprobe.memory.task_state import HistoryRecord, OpBase, Subgoal, TaskState
 from navprobe.reasoning.contexts import ExecutiveContext
 from navprobe.reasoning.roles import ExecutiveReply
@@ -173,8 +173,8 @@ def _stateless(ctx: ExecutiveContext, scene: Scene, probe: Prober, log: Log) -> 
     """Route progress without a task state, tagged `[step k/N since n<i>]` first in the
     notes; whether the route is complete."""
     clauses = [parse_clause(t) for t in route_objectives(ctx.goal)]
-    k, start = progress(ctx.index, scene)
-    while k < len(clauses):
+    k, start = replay(clauses, scene, probe, log)
+    while log.request is None and k < len(clauses):
         clause = clauses[k]
         query = f"verify step {k + 1} '{clause.text}'"
         scene.known.needs.clear()
@@ -194,16 +194,49 @@ def _stateless(ctx: ExecutiveContext, scene: Scene, probe: Prober, log: Log) -> 
     return done
 
 
-def progress(index: MemoryIndex, scene: Scene) -> tuple[int, str]:
-    """The route step (0-based) and its start place, read from the latest move whose
-    knowledge (as the index shows it) quotes a tagged assessment."""
-    for edge in reversed(scene.known.edges):
-        entry = index.entries.get(edge)
-        for item in reversed(entry.knowledge if entry is not None else ()):
-            m = STEP.search(item.content)
-            if m and m[2] in scene.known.nodes:
-                return int(m[1]) - 1, m[2]
-    return 0, next(iter(scene.known.nodes))
+def replay(clauses: list[Clause], scene: Scene, probe: Prober, log: Log) -> tuple[int, str]:
+    """The route step (0-based) and its start place, re-established from memory as shown:
+    from the first place on, each step is judged as of every later place in the order
+    they were made; it was done at the first where it holds (after verification by
+    retrieval), or given up at the `patience`-th where it does not (unless records not
+    shown could change that: then they are asked for). The first step resolved at no
+    earlier place is the current one; a step that asks for records (`log.request`) ends
+    the replay there."""
+    k, start = 0, next(iter(scene.known.nodes))
+    while k < len(clauses) and clauses[k].action != "stop":
+        end = _resolved_at(clauses[k], k, scene, start, probe, log)
+        if end is None:
+            break
+        k, start = k + 1, end
+    return k, start
+
+
+def _resolved_at(clause: Clause, k: int, scene: Scene, start: str, probe: Prober,
+                 log: Log) -> str | None:  # fmt: skip
+    """The earlier place where step `k` (pursued since `start`) was done or given up."""
+    order = list(scene.known.nodes)
+    later = [n for n in order[order.index(start) + 1 :] if n != scene.node_id]
+    label, patience = f"step {k + 1} '{clause.text}'", scene.config.patience
+    for places, node in enumerate(later, 1):
+        findings = assess(clause, scene.at(node), start)
+        held = all(f.confirmed for f in findings)
+        if not held and places < patience:
+            continue
+        query = f"verify {label} as of {node}"
+        if held:
+            v = judge(findings, probe, query)
+        else:  # what was not shown then might change the verdict: ask for it first
+            scene.known.needs.clear()
+            assess(clause, scene, start)
+            v = Verdict(findings, probe.request_needs(scene.known.needs, [], query), set())
+        if v.request is not None:
+            log.judged(label, findings, v.hold)
+            log.request = v.request
+            return None
+        log.findings += findings
+        log.notes.append(f"step {k + 1} {'done' if held else 'given up'} at {node}")
+        return node
+    return None
 
 
 def _active(subgoals: list[Subgoal]) -> list[str]:
