@@ -51,6 +51,7 @@ from navprobe.reasoning.contexts import (
     SkillContext,
 )
 from navprobe.reasoning.roles import Backtrack, GoToWaypoint, Stop, VerticalMove
+from navprobe.reasoning.scripted.config import ScriptedConfig
 from navprobe.reasoning.scripted.instruction import OBJECT_WORDS, route_objectives
 from navprobe.reasoning.scripted.known import POSITION_KEY
 from navprobe.reasoning.scripted.reasoner import ScriptedReasoner
@@ -69,6 +70,7 @@ ROLES = (
     "grounder",
 )
 REASONER = ScriptedReasoner()
+SCRIPTED = ScriptedConfig()
 
 
 def permissive(_reply) -> None:
@@ -499,6 +501,38 @@ def test_no_task_state_re_establishes_the_route_step_from_memory_every_decision(
     assert sorted(i.ref for i in replies[0].retrieval.items) == ["e0", "e1", "landmark_0"]
     assert f"step 1 done at {node}" in replies[-1].assessment
     assert replies[-1].assessment.startswith("[step 3/3 since n2]")
+
+
+def test_no_task_state_reuses_consolidated_moves_instead_of_retrieving_them(views):
+    """What the EKM consolidated after one decision (the move's ends, the sofa's place)
+    lets the next replay the route from the index, retrieving only the new move."""
+    w = world(views)
+    w.place(0, 0)
+    node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
+    _, ws = run_rounds(w, node, None)
+    known = {r: w.knowledge.items(r) for r in ws.inspected}
+    ctx = EkmContext(node, "", list(ws.inspected), ws, tuple(ws.records), known)
+    reply = ok(REASONER.ekm(ctx, permissive), "ekm")
+    assert {op.ref for op in reply.ops} == {"e0", "landmark_0"}
+    assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
+    w.move(-3, -4)  # a left turn
+    replies, _ = run_rounds(w, "n2", None)
+    asked = {i.ref for r in replies if r.retrieval for i in r.retrieval.items}
+    assert asked == {"e1"}
+    assert f"step 1 done at {node}" in replies[-1].assessment
+    assert replies[-1].assessment.startswith("[step 3/3 since n2]")
+
+
+def test_no_task_state_gives_up_a_step_at_the_patience_th_place_after_its_start(views):
+    w = world(views)
+    w.place(0, 0)
+    for k in range(1, SCRIPTED.patience + 2):  # no sofa anywhere
+        w.move(0, -1.5 * k)
+    here = list(w.graph.nodes)[-1]
+    replies, _ = run_rounds(w, here, None, can_retrieve=False)
+    given_up = f"n{SCRIPTED.patience}"
+    assert f"step 1 given up at {given_up}" in replies[-1].assessment
+    assert replies[-1].assessment.startswith(f"[step 2/3 since {given_up}]")
 
 
 # -- ObjectNav -------------------------------------------------------------------------------
