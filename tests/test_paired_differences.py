@@ -14,7 +14,7 @@ from navprobe.eval.labeller import RuleLabeller
 from navprobe.eval.paired import difference_table, episode_values, paired_difference
 from navprobe.eval.report import build_report, write_report
 from navprobe.eval.results import Group, group_results
-from navprobe.eval.tables import OBJECTNAV_METRICS
+from navprobe.eval.tables import OBJECTNAV_METRICS, ablation_table, results_table
 from navprobe.viz.table_model import Num, Table, cell_text
 
 SR = OBJECTNAV_METRICS[0]
@@ -115,3 +115,15 @@ def test_a_configuration_has_one_short_key_in_the_results_and_the_differences_ta
     keys = short_keys([results, differences])
     assert keys == {f"builtin-vln · {name}": "A"}
     assert keyed(differences, keys).rows[0][0] == "A"
+
+
+def test_the_ablation_table_keys_each_configuration_as_the_results_table_does():
+    rows = [_row(c, a, e, 0, 1.0) for c, a in (("a", "full"), ("b", "no_task_state"),
+                                                ("c", "no_retrieval_no_ekm")) for e in (0, 1)]
+    groups = list(_groups(rows).values())
+    results = results_table("builtin-objectnav", groups)
+    ablations = ablation_table("builtin-objectnav", groups)
+    keys = short_keys([results, ablations])
+    assert len(keys) == 3  # one key per configuration, none for an ablation name alone
+    assert [r[0] for r in keyed(ablations, keys).rows] == [r[0] for r in keyed(results, keys).rows]
+    assert [r[0] for r in ablations.rows] == ["full", "no_task_state", "no_retrieval_no_ekm"]

@@ -3,7 +3,8 @@
 - Long names in a table's first column (configurations, paper rows) are printed as short
   keys (A, B, ...), listed once in a legend before the tables; the same configuration
   has the same key in every table. A per-benchmark table's names are qualified by its
-  benchmark, as the tables spanning benchmarks name them.
+  benchmark, as the tables spanning benchmarks name them. A table whose rows name their
+  configurations (`Table.row_names`: the ablation table) shows every row's key.
 - A column is as wide as its widest cell and its longest header word: cells never wrap
   and are never cut; headers wrap between words.
 - A table wider than the console is split into parts, each repeating the first column.
@@ -43,16 +44,18 @@ def short_keys(tables: Sequence[Table]) -> dict[str, str]:
     """Full first-column name -> key (A, B, ..., Z, A2, ...), in order of appearance."""
     keys: dict[str, str] = {}
     for table in tables:
-        for row in table.rows:
-            name = full_name(table, row[0])
+        for k in range(len(table.rows)):
+            name = full_name(table, k)
             if name is not None and name not in keys:
                 keys[name] = _key(len(keys))
     return keys
 
 
-def full_name(table: Table, cell) -> str | None:
-    """The name a first-column cell stands for, when it is too long to print as is."""
-    if not isinstance(cell, str) or len(cell) <= KEY_WIDTH:
+def full_name(table: Table, k: int) -> str | None:
+    """The name row `k` stands for: its configuration (`row_names`), else its first
+    cell when that is too long to print as is."""
+    cell = table.row_names[k] if table.row_names else table.rows[k][0]
+    if not isinstance(cell, str) or (len(cell) <= KEY_WIDTH and not table.row_names):
         return None
     if table.slug.startswith(PER_BENCHMARK):
         benchmark = table.title.partition(": ")[0]
@@ -62,7 +65,7 @@ def full_name(table: Table, cell) -> str | None:
 
 def keyed(table: Table, keys: dict[str, str]) -> Table:
     """`table` with its long first-column names replaced by their keys."""
-    names = [full_name(table, row[0]) for row in table.rows]
+    names = [full_name(table, k) for k in range(len(table.rows))]
     if not any(names):
         return table
     rows = [[keys[n] if n else row[0], *row[1:]] for n, row in zip(names, table.rows, strict=True)]

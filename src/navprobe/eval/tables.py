@@ -126,7 +126,8 @@ def ablation_table(benchmark: str, groups: Sequence[Group]) -> Table | None:
     header = ["ablation", "reasoner", *(m.name for m in metrics), "runs", "errors"]
     header += [f"paper {m.name}" for m in cited]
     rows: list[list[Cell]] = []
-    for g in sorted(groups, key=lambda g: (ablation_rank(g.ablation), g.reasoner, g.config_hash)):
+    ordered = sorted(groups, key=lambda g: (ablation_rank(g.ablation), g.reasoner, g.config_hash))
+    for g in ordered:
         paper = PAPER.get((benchmark, g.ablation), {})
         stats = [metric_stat(g, m) for m in metrics]
         runs, _, errors = _counts(g)
@@ -134,7 +135,8 @@ def ablation_table(benchmark: str, groups: Sequence[Group]) -> Table | None:
             [g.ablation, g.reasoner, *stats, runs, errors, *(_paper(paper, m) for m in cited)]
         )
     title = f"{benchmark}: ablations{_within(groups)}"
-    return Table(f"ablation_{table_slug(benchmark)}", title, header, rows, ERROR_NOTE)
+    names = tuple(g.label for g in ordered)
+    return Table(f"ablation_{table_slug(benchmark)}", title, header, rows, ERROR_NOTE, names)
 
 
 def success_radii(groups: Sequence[Group]) -> list[float]:

@@ -49,16 +49,23 @@ Cell = str | int | Num | Stat | None
 
 @dataclass(frozen=True)
 class Table:
-    """A titled table; `slug` names its CSV file, `note` explains how it was computed."""
+    """A titled table; `slug` names its CSV file, `note` explains how it was computed.
+    `row_names`, when given, is the configuration each row stands for where its first
+    cell names it only in part (an ablation), so that a terminal can key it as the
+    other tables key that configuration."""
 
     slug: str
     title: str
     header: list[str]
     rows: list[list[Cell]]
     note: str = ""
+    row_names: tuple[str, ...] = ()
     stat_columns: frozenset[int] = field(init=False)
 
     def __post_init__(self) -> None:
+        if self.row_names and len(self.row_names) != len(self.rows):
+            raise ValueError(f"table {self.slug}: {len(self.row_names)} row names, "
+                             f"{len(self.rows)} rows")  # fmt: skip
         for row in self.rows:
             if len(row) != len(self.header):
                 raise ValueError(f"table {self.slug}: row {row} does not match {self.header}")
