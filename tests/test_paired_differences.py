@@ -118,8 +118,11 @@ def test_a_configuration_has_one_short_key_in_the_results_and_the_differences_ta
 
 
 def test_the_ablation_table_keys_each_configuration_as_the_results_table_does():
-    rows = [_row(c, a, e, 0, 1.0) for c, a in (("a", "full"), ("b", "no_task_state"),
-                                                ("c", "no_retrieval_no_ekm")) for e in (0, 1)]
+    rows = [
+        _row(c, a, e, 0, 1.0)
+        for c, a in (("a", "full"), ("b", "no_task_state"), ("c", "no_retrieval_no_ekm"))
+        for e in (0, 1)
+    ]
     groups = list(_groups(rows).values())
     results = results_table("builtin-objectnav", groups)
     ablations = ablation_table("builtin-objectnav", groups)
