@@ -14,7 +14,13 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
 from navprobe.core.camera import CameraConfig
-from navprobe.drawing.marks import labelled_square, numbered_circle
+from navprobe.drawing.marks import (
+    SquareMark,
+    circle_rect,
+    labelled_square,
+    labelled_squares,
+    numbered_circle,
+)
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.overlays import (
     BEV_CIRCLE_PX,
@@ -48,6 +54,34 @@ def test_node_labels_are_at_least_14_px_tall():
     img = np.full((60, 160, 3), 255, np.uint8)
     labelled_square(img, (20, 30), "n12", half=9, fill=(40, 90, 230), scale=BEV_LABEL_SCALE)
     assert _ink_height(img[:, 32:], (40, 90, 230)) >= BEV_LABEL_MIN_PX
+
+
+def _overlap(a, b) -> bool:
+    return min(a[2], b[2]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[1], b[1])
+
+
+def test_labels_of_clustered_squares_cover_no_square_or_label_and_stay_in_the_image():
+    img = np.full((240, 320, 3), 200, np.uint8)
+    blue, orange = (20, 120, 230), (230, 120, 20)
+    marks = [SquareMark(uv, f"landmark_{k}", blue)
+             for k, uv in enumerate([(150, 120), (160, 126), (152, 136)])]  # fmt: skip
+    marks.append(SquareMark((300, 60), "n3", orange))  # its label does not fit on the right
+    rects = labelled_squares(img, marks, half=9, scale=BEV_LABEL_SCALE)
+    squares = [(u - 9, v - 9, u + 9, v + 9) for u, v in (m.uv for m in marks)]
+    assert len(rects) == 4
+    for i, r in enumerate(rects):
+        assert min(r[0], r[1]) >= 0 and r[2] <= 320 and r[3] <= 240
+        assert not any(_overlap(r, o) for o in [*squares, *rects[:i], *rects[i + 1 :]])
+    for r, m in zip(rects, reversed(marks), strict=True):  # the top mark is labelled first
+        assert _ink_height(img[r[1] : r[3], r[0] : r[2]], m.fill) >= BEV_LABEL_MIN_PX
+
+
+def test_a_label_makes_way_for_a_candidate_circle():
+    img = np.full((200, 300, 3), 200, np.uint8)
+    circle = circle_rect((150, 100), BEV_CIRCLE_PX)  # where the label would go first
+    (rect,) = labelled_squares(img, [SquareMark((120, 100), "n2", (230, 120, 20))], half=9,
+                               scale=BEV_LABEL_SCALE, avoid=[circle])  # fmt: skip
+    assert not _overlap(rect, circle) and rect[2] <= 120 - 9  # on the square's left
 
 
 def test_the_bev_sent_to_the_skill_policy_is_scaled_and_not_shrunk(tmp_path):

@@ -23,7 +23,15 @@ import numpy as np
 
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import View
-from navprobe.drawing.marks import labelled_box, labelled_square, numbered_circle, polyline
+from navprobe.drawing.marks import (
+    SquareMark,
+    circle_rect,
+    labelled_box,
+    labelled_square,
+    labelled_squares,
+    numbered_circle,
+    polyline,
+)
 from navprobe.mapping.config import FssConfig
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.occupancy import OccupancyMap
@@ -175,12 +183,10 @@ def draw_bev_twin(
     for e in edges:
         if len(e.path) > 1:
             polyline(img, to_px(np.array(e.path)), PATH_COLOR, 4, arrow=True)
-    for label, p in landmarks:
-        labelled_square(img, to_px(p)[0], label, half=9, fill=LANDMARK_FILL,
-                        scale=BEV_LABEL_SCALE)  # fmt: skip
-    for node, p in nodes.items():  # over the landmarks: node labels stay readable
-        labelled_square(img, to_px(p)[0], str(node), half=9, fill=NODE_FILL,
-                        scale=BEV_LABEL_SCALE)  # fmt: skip
+    marks = [SquareMark(to_px(p)[0], label, LANDMARK_FILL) for label, p in landmarks]
+    marks += [SquareMark(to_px(p)[0], str(n), NODE_FILL) for n, p in nodes.items()]  # on top
+    circles = [circle_rect(to_px(c.position)[0], BEV_CIRCLE_PX) for c in candidates]
+    labelled_squares(img, marks, half=9, scale=BEV_LABEL_SCALE, avoid=circles)
     for c in candidates:
         numbered_circle(img, to_px(c.position)[0], c.label, radius=BEV_CIRCLE_PX)
     cats = categories or {}

@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from navprobe.core.geometry import Pose
-from navprobe.drawing.marks import labelled_square, numbered_circle
+from navprobe.drawing.marks import SquareMark, circle_rect, labelled_squares, numbered_circle
 from navprobe.mapping.overlays import (
     BEV_CIRCLE_PX,
     BEV_LABEL_SCALE,
@@ -73,12 +73,12 @@ def bev_overview_twin(
     img, to_px = legible_crop(bev.bev_image(), bev.to_px, keep, MIN_SIDE_M)
     for edge in edges:
         draw_path(img, to_px(path_points(edge)))
-    for lm in lms:
-        labelled_square(img, to_px(np.array([lm.position]))[0], f"L{ref_number(lm.landmark_id)}",
-                        half=9, fill=landmark_color(lm.landmark_id),
-                        scale=BEV_LABEL_SCALE)  # fmt: skip
-    for ref in nodes:
-        uv = to_px(np.array([graph.nodes[ref].pose.position]))[0]
+    marks = [SquareMark(to_px(np.array([lm.position]))[0], f"L{ref_number(lm.landmark_id)}",
+                        landmark_color(lm.landmark_id)) for lm in lms]  # fmt: skip
+    places = [(ref, to_px(np.array([graph.nodes[ref].pose.position]))[0]) for ref in nodes]
+    circles = [circle_rect(uv, BEV_CIRCLE_PX) for _, uv in places]
+    labelled_squares(img, marks, half=9, scale=BEV_LABEL_SCALE, avoid=circles)
+    for ref, uv in places:
         numbered_circle(img, uv, ref_number(ref), radius=BEV_CIRCLE_PX)
     twin = BevTwin(
         nodes=tuple((r, as_xyz(graph.nodes[r].pose.position)) for r in nodes),
