@@ -98,7 +98,7 @@ class OpenAIReasoner:
             "terminal_check": _terminal(ctx),
             "working_memory": ctx.working_memory.text(),
             "detections": _landmark_detections(ctx.current),
-            "task_state": _executive_task_state(ctx.task_state),
+            "task_state": _task_state(ctx.task_state),
             "index": ctx.index_text,
             "workspace": ctx.workspace.text(),
             "evidence": ctx.evidence.text() if ctx.evidence else "none",
@@ -119,7 +119,7 @@ class OpenAIReasoner:
             "decision": str(ctx.decision),
             "place": _place(ctx.node_id, ctx.floor, ctx.pose, ctx.stored),
             "stairs": "yes" if ctx.stairs_visible else "no",
-            "task_state": ctx.task_state.render() if ctx.task_state else "not kept",
+            "task_state": _task_state(ctx.task_state),
             "assessment": ctx.assessment,
             "conclusions": _conclusions(ctx.conclusions),
             "visited": _visited(ctx.places, ctx.node_id, ctx.pose, ctx.stored),
@@ -266,9 +266,9 @@ def _retrieval(ctx: ExecutiveContext) -> str:
     return f"yes ({space.rounds_left} of {space.max_rounds} rounds left)"
 
 
-def _executive_task_state(state: TaskState | None) -> str:
+def _task_state(state: TaskState | None) -> str:
     """The task state text; "not kept" in the no_task_state ablation (no agenda, no
-    predicates, no history: the executive reasons from the goal each decision)."""
+    predicates, no history: each decision works from the goal and memory)."""
     return state.render() if state is not None else "not kept"
 
 
