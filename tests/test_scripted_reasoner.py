@@ -693,6 +693,24 @@ def _inspected_bev(w: World, inspected: bool) -> dict:
     return {"inspected": twin.refs(), "bev": np.zeros((2, 2, 3)), "bev_twin": twin}
 
 
+def test_a_room_seen_earlier_is_looked_up_and_headed_for(views):
+    """'into the laundry room' from a bedroom: the washing machine seen at n0 is asked
+    for, and the policy, shown it on the inspected BEV, heads for it."""
+    w = world(views)
+    w.place(0, 0, dets=[det("washing_machine", -1.5, 1.0, view=1)])
+    node = w.move(0, -5, [det("bed", 1.0, -6.5)])
+    text = "Walk into the laundry room. Stop once you are in the laundry room."
+    state = route_state(text)
+    replies, _ = run_rounds(w, node, state, goal=text)
+    assert "landmark_0" in [i.ref for i in replies[0].retrieval.items]
+    assert "laundry room indicators seen elsewhere: landmark_0 (washing machine)" in (
+        replies[-1].assessment
+    )
+    go = _skill(w, node, state, goal=text, inspected=True).action
+    assert go.direction == "towards landmark_0 (washing machine)"
+    assert _skill(w, node, state, goal=text).action.direction == "frontier"  # not shown: explore
+
+
 def test_policy_actions_follow_the_current_subgoal(views):
     w = world(views)
     w.place(0, 0, dets=[det("sofa", -2.0, -3.0)])

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from navprobe.reasoning.scripted.instruction import Clause, detectable
 from navprobe.reasoning.scripted.known import KnownEdge, KnownLandmark
-from navprobe.reasoning.scripted.rooms import pretty
+from navprobe.reasoning.scripted.rooms import indicators, pretty
 from navprobe.reasoning.scripted.scene import Scene
 from navprobe.reasoning.scripted.spatial import Trail, bearing_deg, side, travel_yaw, turn_deg
 
@@ -161,9 +161,15 @@ def _stairs(direction: str | None, scene: Scene, t: Trail) -> Finding:
 
 
 def in_room(room: str, scene: Scene) -> Finding:
-    """The current place's indicators name `room`."""
+    """The current place's indicators name `room`. When they do not, the indicators of
+    `room` seen elsewhere are looked up (whose positions are not shown: a need), so that
+    the way there can be taken towards them."""
     guess = scene.room()
     detail = f"room guess at {scene.node_id}: {guess.text()}"
+    if guess.room != room:
+        elsewhere = [lm for name in indicators((room,)) for lm in scene.landmarks(name, ask=True)]
+        seen = ", ".join(scene.label(lm.landmark_id) for lm in elsewhere[:2])
+        detail += f"; {pretty(room)} indicators seen elsewhere: {seen}" if seen else ""
     probes = ((scene.node_id, ("landmarks",)),)
     return Finding(f"in the {pretty(room)}", guess.room == room, detail, (scene.node_id,), probes)
 
