@@ -711,6 +711,18 @@ def test_a_room_seen_earlier_is_looked_up_and_headed_for(views):
     assert _skill(w, node, state, goal=text).action.direction == "frontier"  # not shown: explore
 
 
+def test_a_hallway_is_a_place_where_nothing_indicates_a_room(views):
+    w = world(views)
+    w.place(0, 0, dets=[det("bed", 1.0, -1.5)])
+    text = "Walk into the hallway. Stop once you are in the hallway."
+    state = route_state(text)
+    run_rounds(w, "n0", state, goal=text)
+    assert [s.subgoal_id for s in state.agenda] == ["sg1", "sg2"]  # a bedroom
+    node = w.move(0, -8, [det("plant", 0.5, -9.0)])  # nothing that indicates a room
+    run_rounds(w, node, state, goal=text)
+    assert [(r.subgoal.subgoal_id, r.outcome) for r in state.history] == [("sg1", "done")]
+
+
 def test_policy_actions_follow_the_current_subgoal(views):
     w = world(views)
     w.place(0, 0, dets=[det("sofa", -2.0, -3.0)])

@@ -166,12 +166,12 @@ def in_room(room: str, scene: Scene) -> Finding:
     the way there can be taken towards them."""
     guess = scene.room()
     detail = f"room guess at {scene.node_id}: {guess.text()}"
-    if guess.room != room:
+    if not guess.names(room):
         elsewhere = [lm for name in indicators((room,)) for lm in scene.landmarks(name, ask=True)]
         seen = ", ".join(scene.label(lm.landmark_id) for lm in elsewhere[:2])
         detail += f"; {pretty(room)} indicators seen elsewhere: {seen}" if seen else ""
     probes = ((scene.node_id, ("landmarks",)),)
-    return Finding(f"in the {pretty(room)}", guess.room == room, detail, (scene.node_id,), probes)
+    return Finding(f"in the {pretty(room)}", guess.names(room), detail, (scene.node_id,), probes)
 
 
 def _out_of(clause: Clause, scene: Scene, t: Trail) -> Finding:
@@ -182,7 +182,7 @@ def _out_of(clause: Clause, scene: Scene, t: Trail) -> Finding:
     guess, moved = scene.room(), bool(t.moves(scene.config.min_move_m))
     detail = f"room guess at {scene.node_id}: {guess.text()}" + ("" if moved else ", no move yet")
     probes = ((scene.node_id, ("landmarks",)),)
-    ok = moved and guess.room != room
+    ok = moved and not guess.names(room)
     return Finding(f"{phrase} the {pretty(room)}", ok, detail, (scene.node_id,), probes)
 
 

@@ -39,6 +39,11 @@ class RoomGuess:
     room: str | None
     indicators: tuple[str, ...] = ()
 
+    def names(self, room: str) -> bool:
+        """Whether the guess is `room`; a room with no objects of its own (a hallway) is
+        what a place looks like when nothing around it indicates any room."""
+        return self.room == room or (self.room is None and not ROOM_INDICATORS.get(room, ()))
+
     def text(self) -> str:
         if self.room is None:
             return "unknown room"
