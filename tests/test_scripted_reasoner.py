@@ -723,6 +723,20 @@ def test_a_hallway_is_a_place_where_nothing_indicates_a_room(views):
     assert [(r.subgoal.subgoal_id, r.outcome) for r in state.history] == [("sg1", "done")]
 
 
+def test_the_way_to_a_landmark_not_passed_goes_from_the_executive_to_the_policy(views):
+    """The sofa seen at n0 lies behind the agent at n1, 3.6 m off the path: the executive
+    locates it by retrieval and says which way it is; the policy, shown no BEV, goes so."""
+    w = world(views)
+    w.place(0, 0, dets=[det("sofa", -3.0, 2.0, view=2)])
+    node = w.move(0, -4)
+    state = route_state()
+    replies, _ = run_rounds(w, node, state)
+    assert "to reach landmark_0, go back" in replies[-1].assessment
+    go = _skill(w, node, state, assessment=replies[-1].assessment).action
+    assert go.direction == "back"
+    assert _skill(w, node, state).action.direction == "straight"  # told nothing: onwards
+
+
 def test_policy_actions_follow_the_current_subgoal(views):
     w = world(views)
     w.place(0, 0, dets=[det("sofa", -2.0, -3.0)])

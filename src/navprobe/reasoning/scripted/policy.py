@@ -40,7 +40,7 @@ from navprobe.reasoning.scripted.instruction import (
 )
 from navprobe.reasoning.scripted.known import from_shown
 from navprobe.reasoning.scripted.objectnav import kind_of, verify
-from navprobe.reasoning.scripted.predicates import assess
+from navprobe.reasoning.scripted.predicates import HEADING, assess
 from navprobe.reasoning.scripted.rooms import indicators
 from navprobe.reasoning.scripted.scene import Scene
 from navprobe.reasoning.scripted.vln import STEP
@@ -207,11 +207,12 @@ def _vln(ctx: SkillContext, scene: Scene) -> SkillAction:
         target = scene.label(stairs[0].landmark_id) if stairs else "stairs"
         up = clause.direction or _stairs_direction(ctx, scene)
         return VerticalMove(type="VerticalMove", direction=up, target=target, reason=why)
-    return _go(_direction(clause, scene), step.subgoal_id, why)
+    return _go(_direction(clause, scene, ctx.assessment), step.subgoal_id, why)
 
 
-def _direction(clause: Clause, scene: Scene) -> str:
-    """Where a route step leads: a named landmark or room indicator, a turn, onwards."""
+def _direction(clause: Clause, scene: Scene, assessment: str) -> str:
+    """Where a route step leads: a named landmark or room indicator shown here, else the
+    way to the landmark the executive's assessment gives last, a turn, onwards."""
     if clause.action == "turn":
         return TURN_WORDS[clause.direction or "around"]
     if clause.action in ("exit", "stairs"):
@@ -223,6 +224,9 @@ def _direction(clause: Clause, scene: Scene) -> str:
         found = [lm for lm in scene.landmarks(name) if scene.distance(lm.landmark_id) > 1.0]
         if found:
             return f"towards {scene.label(found[0].landmark_id)}"
+    ways = HEADING.findall(assessment) if names else []
+    if ways:
+        return ways[-1][1]
     return "frontier" if clause.action == "enter" else "straight"
 
 

@@ -9,6 +9,7 @@ look-up notes the retrieval that would show the rest (`Known.needs`).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from navprobe.reasoning.scripted.instruction import Clause, detectable
@@ -18,6 +19,7 @@ from navprobe.reasoning.scripted.scene import Scene
 from navprobe.reasoning.scripted.spatial import Trail, bearing_deg, side, travel_yaw, turn_deg
 
 Probe = tuple[str, tuple[str, ...]]
+HEADING = re.compile(r"to reach (landmark_\d+), go (straight|left|right|back)")
 EDGE_FIELDS = ("trajectory", "movement_rgb", "rgb")
 STAIRS_FIELDS = ("movement_rgb", "trajectory", "rgb")
 TURNS = {"left": 90.0, "right": -90.0, "around": 180.0}
@@ -99,12 +101,19 @@ def _where(scene: Scene, t: Trail, d: float, lm: KnownLandmark) -> str:
 
 
 def _pass_detail(scene: Scene, t: Trail, ranked, name: str, r: float) -> str:
+    """Where the nearest landmark of the class is against the path; when it is not
+    passed yet, the way to it from the agent (`HEADING`: what the skill policy reads)."""
     if not ranked:
         return f"no {pretty(name)} detected yet"
     d, lm = ranked[0]
     where = "within" if d <= r else "beyond"
     label = scene.label(lm.landmark_id)
-    return f"nearest {label} {d:.1f} m from the path since {t.start.node_id}, {where} {r:.1f} m"
+    detail = f"nearest {label} {d:.1f} m from the path since {t.start.node_id}, {where} {r:.1f} m"
+    if d <= r or not scene.asks:
+        return detail
+    b = bearing_deg(scene.pose, scene.position(lm.landmark_id))
+    way = "straight" if abs(b) <= 45 else "back" if abs(b) >= 135 else side(b)
+    return f"{detail}; to reach {lm.landmark_id}, go {way}"
 
 
 def heading_changes(scene: Scene, t: Trail,
