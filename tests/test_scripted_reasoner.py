@@ -695,7 +695,7 @@ def _inspected_bev(w: World, inspected: bool) -> dict:
 
 def test_a_room_seen_earlier_is_looked_up_and_headed_for(views):
     """'into the laundry room' from a bedroom: the washing machine seen at n0 is asked
-    for, and the policy, shown it on the inspected BEV, heads for it."""
+    for, and the policy heads for it, shown it on the inspected BEV or told the way."""
     w = world(views)
     w.place(0, 0, dets=[det("washing_machine", -1.5, 1.0, view=1)])
     node = w.move(0, -5, [det("bed", 1.0, -6.5)])
@@ -708,7 +708,10 @@ def test_a_room_seen_earlier_is_looked_up_and_headed_for(views):
     )
     go = _skill(w, node, state, goal=text, inspected=True).action
     assert go.direction == "towards landmark_0 (washing machine)"
-    assert _skill(w, node, state, goal=text).action.direction == "frontier"  # not shown: explore
+    assert "to reach landmark_0, go back" in replies[-1].assessment
+    told = _skill(w, node, state, goal=text, assessment=replies[-1].assessment).action
+    assert told.direction == "back"  # no BEV, but the executive said which way
+    assert _skill(w, node, state, goal=text).action.direction == "frontier"  # told nothing
 
 
 def test_a_hallway_is_a_place_where_nothing_indicates_a_room(views):

@@ -244,7 +244,8 @@ def _stop_step(ctx: SkillContext, scene: Scene, step: Step) -> SkillAction:
         return approach(ctx, scene, ref, scene.config.stop_near_m, step.subgoal_id)
     if ref is not None:
         return _go(f"towards {scene.label(ref)}", step.subgoal_id, f"{why}: {first.detail}")
-    return _go("frontier", step.subgoal_id, f"{why}: {first.detail}")
+    ways = HEADING.findall(ctx.assessment)
+    return _go(ways[-1][1] if ways else "frontier", step.subgoal_id, f"{why}: {first.detail}")
 
 
 def _stairs_direction(ctx: SkillContext, scene: Scene) -> str:

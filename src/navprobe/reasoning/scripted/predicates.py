@@ -109,11 +109,18 @@ def _pass_detail(scene: Scene, t: Trail, ranked, name: str, r: float) -> str:
     where = "within" if d <= r else "beyond"
     label = scene.label(lm.landmark_id)
     detail = f"nearest {label} {d:.1f} m from the path since {t.start.node_id}, {where} {r:.1f} m"
-    if d <= r or not scene.asks:
-        return detail
-    b = bearing_deg(scene.pose, scene.position(lm.landmark_id))
+    return detail if d <= r else detail + way_to(scene, lm.landmark_id)
+
+
+def way_to(scene: Scene, ref: str) -> str:
+    """`; to reach <ref>, go <way>` (`HEADING`) from where the agent stands, by the
+    landmark's bearing; '' as of an earlier place or when its position is not shown."""
+    p = scene.position(ref, ask=False)
+    if p is None or not scene.asks:
+        return ""
+    b = bearing_deg(scene.pose, p)
     way = "straight" if abs(b) <= 45 else "back" if abs(b) >= 135 else side(b)
-    return f"{detail}; to reach {lm.landmark_id}, go {way}"
+    return f"; to reach {ref}, go {way}"
 
 
 def heading_changes(scene: Scene, t: Trail,
@@ -177,8 +184,10 @@ def in_room(room: str, scene: Scene) -> Finding:
     detail = f"room guess at {scene.node_id}: {guess.text()}"
     if not guess.names(room):
         elsewhere = [lm for name in indicators((room,)) for lm in scene.landmarks(name, ask=True)]
-        seen = ", ".join(scene.label(lm.landmark_id) for lm in elsewhere[:2])
-        detail += f"; {pretty(room)} indicators seen elsewhere: {seen}" if seen else ""
+        if elsewhere:
+            seen = ", ".join(scene.label(lm.landmark_id) for lm in elsewhere[:2])
+            detail += f"; {pretty(room)} indicators seen elsewhere: {seen}"
+            detail += way_to(scene, elsewhere[0].landmark_id)
     probes = ((scene.node_id, ("landmarks",)),)
     return Finding(f"in the {pretty(room)}", guess.names(room), detail, (scene.node_id,), probes)
 
