@@ -695,23 +695,28 @@ def _inspected_bev(w: World, inspected: bool) -> dict:
 
 def test_a_room_seen_earlier_is_looked_up_and_headed_for(views):
     """'into the laundry room' from a bedroom: the washing machine seen at n0 is asked
-    for, and the policy heads for it, shown it on the inspected BEV or told the way."""
+    for, and the policy heads for it, shown it on the inspected BEV or told the way;
+    once it is too far for a waypoint, the way is back to where it was seen."""
     w = world(views)
     w.place(0, 0, dets=[det("washing_machine", -1.5, 1.0, view=1)])
-    node = w.move(0, -5, [det("bed", 1.0, -6.5)])
+    node = w.move(0, -4, [det("bed", 1.0, -5.5)])
     text = "Walk into the laundry room. Stop once you are in the laundry room."
     state = route_state(text)
     replies, _ = run_rounds(w, node, state, goal=text)
     assert "landmark_0" in [i.ref for i in replies[0].retrieval.items]
-    assert "laundry room indicators seen elsewhere: landmark_0 (washing machine)" in (
-        replies[-1].assessment
-    )
+    assessment = replies[-1].assessment
+    assert "laundry room indicators seen elsewhere: landmark_0 (washing machine)" in assessment
     go = _skill(w, node, state, goal=text, inspected=True).action
     assert go.direction == "towards landmark_0 (washing machine)"
-    assert "to reach landmark_0, go back" in replies[-1].assessment
-    told = _skill(w, node, state, goal=text, assessment=replies[-1].assessment).action
+    assert "to reach landmark_0, go back)" in assessment
+    told = _skill(w, node, state, goal=text, assessment=assessment).action
     assert told.direction == "back"  # no BEV, but the executive said which way
     assert _skill(w, node, state, goal=text).action.direction == "frontier"  # told nothing
+    far = w.move(0, -8, [det("bed", 1.0, -9.5)])
+    replies, _ = run_rounds(w, far, state, goal=text)
+    assert "to reach landmark_0, go back to n0" in replies[-1].assessment
+    back = _skill(w, far, state, goal=text, assessment=replies[-1].assessment).action
+    assert isinstance(back, Backtrack) and back.anchor_node_id == "n0"
 
 
 def test_a_hallway_is_a_place_where_nothing_indicates_a_room(views):
@@ -727,10 +732,10 @@ def test_a_hallway_is_a_place_where_nothing_indicates_a_room(views):
 
 
 def test_the_way_to_a_landmark_not_passed_goes_from_the_executive_to_the_policy(views):
-    """The sofa seen at n0 lies behind the agent at n1, 3.6 m off the path: the executive
+    """The sofa seen at n0 lies behind the agent at n1, 2.7 m off the path: the executive
     locates it by retrieval and says which way it is; the policy, shown no BEV, goes so."""
     w = world(views)
-    w.place(0, 0, dets=[det("sofa", -3.0, 2.0, view=2)])
+    w.place(0, 0, dets=[det("sofa", -2.5, 1.0, view=2)])
     node = w.move(0, -4)
     state = route_state()
     replies, _ = run_rounds(w, node, state)

@@ -4,17 +4,20 @@ Every GoToWaypoint it proposes is checked against the candidates with the ground
 own rule; when it fits none, another direction that fits is taken. When the agent is
 stuck (its two latest places coincide) or no candidate fits, it switches the planning
 viewpoint to the latest anchor far enough away (a Backtrack within the decision);
-stuck again, it tries another direction. After grounding feedback in the decision's
-working memory it does not repeat the choice that failed: a Stop whose approach found
-no waypoint becomes a move towards the objective, and a direction that fit nothing is
-not proposed again. A VerticalMove goes to the decision when stairs are in the current
-views (it grounds it on stair candidates). ObjectNav takes the stairs in view when the
-start floor looks searched out (no frontier candidate, or `floor_patience` places);
-up or down by the detected stairs' height against the agent's base.
+stuck again, it tries another direction. A landmark the executive says is too far for
+a waypoint is reached by a Backtrack to the place it was seen from. After grounding
+feedback in the decision's working memory it does not repeat the choice that failed: a
+Stop whose approach found no waypoint becomes a move towards the objective, and a
+direction that fit nothing is not proposed again. A VerticalMove goes to the decision
+when stairs are in the current views (it grounds it on stair candidates). ObjectNav
+takes the stairs in view when the start floor looks searched out (no frontier
+candidate, or `floor_patience` places); up or down by the detected stairs' height
+against the agent's base.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from itertools import pairwise
 
@@ -68,6 +71,8 @@ def skill_policy(ctx: SkillContext, cfg: ScriptedConfig) -> SkillReply:
 
 def settle(action: SkillAction, ctx: SkillContext, scene: Scene) -> SkillAction:
     """The intended action, or a backtrack / another direction when stuck or ungroundable."""
+    if isinstance(action, Backtrack):  # to a place the executive named: the switch is allowed
+        return action
     stuck, anchor = _stuck(ctx, scene), _anchor(ctx, scene)
     failed = _failed(ctx)
     if isinstance(action, Stop) and action.approach != "stay" and "Stop" in failed:
@@ -207,7 +212,16 @@ def _vln(ctx: SkillContext, scene: Scene) -> SkillAction:
         target = scene.label(stairs[0].landmark_id) if stairs else "stairs"
         up = clause.direction or _stairs_direction(ctx, scene)
         return VerticalMove(type="VerticalMove", direction=up, target=target, reason=why)
-    return _go(_direction(clause, scene, ctx.assessment), step.subgoal_id, why)
+    return _toward(_direction(clause, scene, ctx.assessment), ctx, step.subgoal_id, why)
+
+
+def _toward(direction: str, ctx: SkillContext, subgoal_id: str, why: str) -> SkillAction:
+    """Go `direction`; "back to n<k>" (the executive's way to a far landmark) is a
+    Backtrack to that place when one may switch to it now, else the way back."""
+    back = re.fullmatch(r"back to (n\d+)", direction)
+    if back and back[1] in ctx.anchors:
+        return Backtrack(type="Backtrack", anchor_node_id=back[1], reason=f"{why}: seen from there")
+    return _go("back" if back else direction, subgoal_id, why)
 
 
 def _direction(clause: Clause, scene: Scene, assessment: str) -> str:
@@ -245,7 +259,8 @@ def _stop_step(ctx: SkillContext, scene: Scene, step: Step) -> SkillAction:
     if ref is not None:
         return _go(f"towards {scene.label(ref)}", step.subgoal_id, f"{why}: {first.detail}")
     ways = HEADING.findall(ctx.assessment)
-    return _go(ways[-1][1] if ways else "frontier", step.subgoal_id, f"{why}: {first.detail}")
+    return _toward(ways[-1][1] if ways else "frontier", ctx, step.subgoal_id,
+                   f"{why}: {first.detail}")  # fmt: skip
 
 
 def _stairs_direction(ctx: SkillContext, scene: Scene) -> str:

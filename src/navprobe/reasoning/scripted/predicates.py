@@ -19,7 +19,7 @@ from navprobe.reasoning.scripted.scene import Scene
 from navprobe.reasoning.scripted.spatial import Trail, bearing_deg, side, travel_yaw, turn_deg
 
 Probe = tuple[str, tuple[str, ...]]
-HEADING = re.compile(r"to reach (landmark_\d+), go (straight|left|right|back)")
+HEADING = re.compile(r"to reach (landmark_\d+), go (straight|left|right|back(?: to n\d+)?)")
 EDGE_FIELDS = ("trajectory", "movement_rgb", "rgb")
 STAIRS_FIELDS = ("movement_rgb", "trajectory", "rgb")
 TURNS = {"left": 90.0, "right": -90.0, "around": 180.0}
@@ -113,11 +113,16 @@ def _pass_detail(scene: Scene, t: Trail, ranked, name: str, r: float) -> str:
 
 
 def way_to(scene: Scene, ref: str) -> str:
-    """`; to reach <ref>, go <way>` (`HEADING`) from where the agent stands, by the
-    landmark's bearing; '' as of an earlier place or when its position is not shown."""
+    """`; to reach <ref>, go <way>` (`HEADING`) from where the agent stands: by the
+    landmark's bearing, or, when it is farther than a waypoint can lead
+    (`relaxed_landmark_m`), back to the latest other place it was seen from; '' as of an
+    earlier place or when its position is not shown."""
     p = scene.position(ref, ask=False)
     if p is None or not scene.asks:
         return ""
+    seen_from = [n for n in scene.known.landmarks[ref].nodes if n != scene.node_id]
+    if scene.distance(ref, ask=False) > scene.config.relaxed_landmark_m and seen_from:
+        return f"; to reach {ref}, go back to {seen_from[-1]}"
     b = bearing_deg(scene.pose, p)
     way = "straight" if abs(b) <= 45 else "back" if abs(b) >= 135 else side(b)
     return f"; to reach {ref}, go {way}"
