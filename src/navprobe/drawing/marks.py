@@ -71,7 +71,7 @@ def labelled_square(img: np.ndarray, uv, label: str, half: int = 7,
     fill colour on a white halo."""
     _square(img, _pt(uv), half, fill)
     if label:
-        _label(img, label, _label_at(img, _pt(uv), label, half, scale, "right")[0], scale, fill)
+        _label(img, label, _label_at(_pt(uv), label, half, scale, "right")[0], scale, fill)
     return img
 
 
@@ -90,7 +90,7 @@ def labelled_squares(img: np.ndarray, marks: Sequence[SquareMark], half: int = 7
         m = marks[k]
         if not m.label:
             continue
-        options = [_label_at(img, _pt(m.uv), m.label, half, scale, side) for side in SIDES]
+        options = [_label_at(_pt(m.uv), m.label, half, scale, side) for side in SIDES]
         others = [r for j, r in enumerate(taken) if j != k]
         at, rect = min(options, key=lambda o: _covered(o[1], others) + _outside(o[1], w, h))
         _label(img, m.label, at, scale, m.fill)
@@ -105,7 +105,7 @@ def _square(img: np.ndarray, uv: tuple[int, int], half: int, fill: Color) -> Non
     cv2.rectangle(img, (u - half, v - half), (u + half, v + half), (0, 0, 0), 1)
 
 
-def _label_at(img: np.ndarray, uv: tuple[int, int], label: str, half: int, scale: float,
+def _label_at(uv: tuple[int, int], label: str, half: int, scale: float,
               side: str) -> tuple[tuple[int, int], Rect]:  # fmt: skip
     """Where a square's label starts (its text origin) on `side`, and its rectangle."""
     (tw, th), base = cv2.getTextSize(label, FONT, scale, 1)

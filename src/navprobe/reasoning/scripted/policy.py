@@ -238,10 +238,14 @@ def _direction(clause: Clause, scene: Scene, assessment: str) -> str:
         found = [lm for lm in scene.landmarks(name) if scene.distance(lm.landmark_id) > 1.0]
         if found:
             return f"towards {scene.label(found[0].landmark_id)}"
-    ways = HEADING.findall(assessment) if names else []
-    if ways:
-        return ways[-1][1]
-    return "frontier" if clause.action == "enter" else "straight"
+    told = _told_way(assessment) if names else None
+    return told or ("frontier" if clause.action == "enter" else "straight")
+
+
+def _told_way(assessment: str) -> str | None:
+    """The way to a landmark the executive's assessment gives last (`HEADING`)."""
+    ways = HEADING.findall(assessment)
+    return ways[-1][1] if ways else None
 
 
 def _stop_step(ctx: SkillContext, scene: Scene, step: Step) -> SkillAction:
@@ -258,8 +262,7 @@ def _stop_step(ctx: SkillContext, scene: Scene, step: Step) -> SkillAction:
         return approach(ctx, scene, ref, scene.config.stop_near_m, step.subgoal_id)
     if ref is not None:
         return _go(f"towards {scene.label(ref)}", step.subgoal_id, f"{why}: {first.detail}")
-    ways = HEADING.findall(ctx.assessment)
-    return _toward(ways[-1][1] if ways else "frontier", ctx, step.subgoal_id,
+    return _toward(_told_way(ctx.assessment) or "frontier", ctx, step.subgoal_id,
                    f"{why}: {first.detail}")  # fmt: skip
 
 
