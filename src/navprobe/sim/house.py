@@ -223,7 +223,7 @@ def _stairs(sb: SceneBuilder, plan: FloorPlan) -> None:
     sid = sb.new_instance("stairs", st.room, 0)
     tread = st.run / st.steps
     for i in range(st.steps):
-        a, b = _run_interval(st, i * tread, (i + 1) * tread)
+        a, b = run_interval(st, i * tread, (i + 1) * tread)
         sb.box((a[0], 0.0, a[1]), (b[0], (i + 1) * st.rise / st.steps, b[1]), STAIR_COLOR, sid,
                PATTERN_PLANKS)  # fmt: skip
     # Enclosure walls on floor 0: every side of `enclosure` outside the stair rect.
@@ -236,7 +236,7 @@ def _stairs(sb: SceneBuilder, plan: FloorPlan) -> None:
     _railing(sb, plan)
 
 
-def _run_interval(st, s0: float, s1: float):
+def run_interval(st, s0: float, s1: float):
     """Corners (x, z) of the slice of the stairs between run distances s0 and s1."""
     r, (dx, dz) = st.rect, st.direction
     if dx > 0:
