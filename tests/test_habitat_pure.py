@@ -126,16 +126,32 @@ def test_paper_settings_resolve_a_relative_data_root(tmp_path, monkeypatch):
         assert os.path.isabs(dot) and dot.startswith(str(tmp_path) + os.sep)
 
 
+def test_a_semantic_camera_is_added_like_the_rgb_one():
+    plain = config.paper_settings(config.benchmark("r2r"), "val", data_root="/d")
+    sem = config.paper_settings(config.benchmark("r2r"), "val", data_root="/d", semantic=True)
+    key = f"{config.MAIN_AGENT}.sim_sensors.semantic_sensor"
+    assert not any(k.startswith(key) for k in plain) and config.sensor_overrides(False) == []
+    for field in ("width", "height", "hfov", "position", "orientation"):
+        assert sem[f"{key}.{field}"] == sem[f"{config.MAIN_AGENT}.sim_sensors.rgb_sensor.{field}"]
+    assert config.sensor_overrides(True) == [
+        "+habitat/simulator/sim_sensors@habitat.simulator.agents.main_agent.sim_sensors."
+        "semantic_sensor=semantic_sensor"
+    ]
+
+
 def test_hydra_overrides_quote_strings_and_bracket_lists():
     overrides = config.habitat_overrides({"a.b": "x/{y}.gz", "c": [0.0, 1.2], "d": False, "e": 3})
     assert overrides == ["a.b='x/{y}.gz'", "c=[0.0,1.2]", "d=False", "e=3"]
 
 
 def test_habitat_lab_versions_and_agent_name():
-    for version in ("0.2.3", "0.2.5", "0.3.3"):
-        config.check_habitat_lab(version)  # hydra configs: accepted
+    for version in ("0.2.5", "0.3.3"):
+        config.check_habitat_lab(version)  # hydra configs, navmesh rebuilt: accepted
     with pytest.raises(ValueError, match=r"0\.2\.3"):
         config.check_habitat_lab("0.2.1")
+    for version in ("0.2.3", "0.2.4"):
+        with pytest.raises(ValueError, match=r"default_agent_navmesh came with 0\.2\.5"):
+            config.check_habitat_lab(version)
     config.check_agent_names(["main_agent"], "0.2.3", "benchmark/nav/vln_r2r.yaml")
     with pytest.raises(ValueError, match=r"0\.2\.9: benchmark/nav/vln_r2r\.yaml has agents "
                        r"\['agent_0'\], not 'main_agent'"):  # fmt: skip
@@ -531,6 +547,29 @@ def test_goals_are_snapped_only_when_not_navigable_from_the_agent(goal, chosen, 
     assert got == chosen
     assert ("snap", 0) in mesh.calls if snapped else ("snap", 0) not in mesh.calls
     assert ("is_navigable", 0.5) in mesh.calls
+
+
+def test_a_goal_whose_nearest_navigable_point_is_on_another_floor_is_kept_raw():
+    # A goal in a stairwell gap: the nearest navmesh point is on the floor above (3 m up).
+    def snap(point, island):
+        return [point[0], 3.0 if point[2] > 4 else 0.0, point[2]]
+
+    def not_navigable(point, max_y_delta):
+        return False
+
+    def one_island(point):
+        return 0
+
+    above = follower.choose_goal([2.0, 0.0, 5.0], [0, 0, 0], not_navigable, snap, one_island)
+    assert above == [2.0, 0.0, 5.0]  # kept as given: walking there stays on this floor
+    same = follower.choose_goal([2.0, 0.0, 1.0], [0, 0, 0], not_navigable, snap, one_island)
+    assert same == [2.0, 0.0, 1.0]  # snapped, on the agent's floor
+    upstairs = follower.choose_goal([2.0, 2.8, 5.0], [0, 3.0, 0], not_navigable, snap, one_island)
+    assert upstairs == [2.0, 3.0, 5.0]  # the agent upstairs: the snap is on its floor
+
+
+def test_arrival_is_judged_by_planar_distance():
+    assert follower.planar_distance([0, 0, 0], [0.3, 5.0, 0.4]) == pytest.approx(0.5)
 
 
 # -- check_install -------------------------------------------------------------------------

@@ -124,9 +124,16 @@ def test_habitat_boxes_only_change_stairs_and_ground_slabs(house):
 
 def test_written_scene_is_y_up_with_the_house_colours(house, tmp_path):
     written = write_scene(house, tmp_path, "house_s5_f2")
-    assert sorted(p.name for p in written) == ["house_s5_f2.glb", "house_s5_f2.stage_config.json"]
+    assert sorted(p.name for p in written) == [
+        "house_s5_f2.glb",
+        "house_s5_f2.semantic.glb",
+        "house_s5_f2.semantic.txt",
+        "house_s5_f2.stage_config.json",
+    ]
     config = json.loads((tmp_path / "house_s5_f2.stage_config.json").read_text())
     assert config["render_asset"] == "house_s5_f2.glb" and config["up"] == [0.0, 1.0, 0.0]
+    assert config["semantic_asset"] == "house_s5_f2.semantic.glb"
+    assert config["semantic_descriptor_filename"] == "house_s5_f2.semantic.txt"
     doc, binary, prims = _primitives(tmp_path / "house_s5_f2.glb")
     positions = np.concatenate(
         [gltf.accessor_array(doc, binary, p["attributes"]["POSITION"]) for p in prims]
@@ -141,3 +148,27 @@ def test_written_scene_is_y_up_with_the_house_colours(house, tmp_path):
     assert len({tuple(np.round(c, 2)) for c in colors}) > 20  # the house's palette, lit
     textured = [p for p in prims if "TEXCOORD_0" in p["attributes"]]
     assert textured and len(doc["images"]) == len(textured)
+
+
+def test_semantic_files_carry_every_instance_id_and_its_category(house, tmp_path):
+    write_scene(house, tmp_path, "h")
+    lines = (tmp_path / "h.semantic.txt").read_text().splitlines()
+    assert lines[0] == "HM3D Semantic Annotations"
+    records = {int(line.split(",")[0]): line for line in lines[1:]}
+    boxes = habitat_boxes(house)
+    assert set(records) == set(boxes.instance.tolist())
+    for iid in (1, max(records)):
+        category = house.scene.instances[iid].category
+        assert (
+            records[iid]
+            == f'{iid},{iid >> 16:02X}{(iid >> 8) & 255:02X}{iid & 255:02X},"{category}",-1'
+        )
+    doc, binary, prims = _primitives(tmp_path / "h.semantic.glb")
+    ids = gltf.accessor_array(doc, binary, prims[0]["attributes"][gltf.OBJECT_ID]).ravel()
+    assert sorted(set(ids.tolist())) == sorted(records)
+    colors = gltf.accessor_array(doc, binary, prims[0]["attributes"]["COLOR_0"])
+    assert (
+        colors.dtype == np.uint8
+        and doc["accessors"][prims[0]["attributes"]["COLOR_0"]]["normalized"]
+    )
+    np.testing.assert_array_equal(colors[:, 2], ids & 255)  # the id's low byte, in blue

@@ -30,14 +30,7 @@ def episodes(
     force: bool = outputs.FORCE,
 ) -> None:
     """Generate episodes in the official formats (VLN-CE R2R, or HM3D ObjectNav)."""
-    if kind not in ("vln", "objectnav"):
-        raise fail(f"--kind must be vln or objectnav, got {kind!r}")
-    if count < 1:
-        raise fail(f"--count must be >= 1, got {count}")
-    if seed < 0:
-        raise fail(f"--seed must be >= 0, got {seed}")
-    if not split or not all(c.isalnum() or c in "-_" for c in split):
-        raise fail(f"--split must be a name of letters, digits, - and _, got {split!r}")
+    _check_episode_options(kind, count, seed, split)
     from navprobe.episodes import write_objectnav_dataset, write_vln_dataset
     from navprobe.sim.episodes import iter_episodes
 
@@ -52,6 +45,57 @@ def episodes(
         paths = write(eps, out, split)
     for p in paths:
         console.print(f"wrote {p}")
+
+
+@app.command("export-habitat")
+def export_habitat(
+    kind: str = typer.Option(..., help="vln or objectnav"),
+    count: int = typer.Option(..., help="number of episodes"),
+    seed: int = typer.Option(DEFAULT_SEED, help="seed of the houses and episodes"),
+    out: Path = typer.Option(..., help="Habitat data root: OUT/data/{scene_datasets,datasets}"),
+    split: str = typer.Option("val", help="split name used in the folders and file names"),
+    two_floor_share: float = typer.Option(0.3, help="share of houses with a second floor"),
+    force: bool = outputs.FORCE,
+) -> None:
+    """Export episodes and their houses as a Habitat data root for the Habitat server.
+
+    Houses become glTF scenes under OUT/data/scene_datasets/builtin, episodes VLN-CE R2R
+    or HM3D ObjectNav v2 files where habitat-lab's benchmark configs look for them; serve
+    them with `python -m navprobe_envkit.habitat --config r2r|objectnav --split SPLIT
+    --data-root OUT`. VLN and ObjectNav can share one root.
+    """
+    _check_episode_options(kind, count, seed, split)
+    from navprobe.sim import habitat_export
+    from navprobe.sim.episodes import iter_episodes
+
+    folder = habitat_export.episode_folder(out, kind, split)
+    with user_errors(), outputs.claimed(folder, outputs.EPISODES, force), _progress() as bar:
+        task = bar.add_task(f"{kind} episodes", total=count)
+        eps = []
+        for ep in iter_episodes(kind, count, seed, two_floor_share):
+            eps.append(ep)
+            bar.advance(task)
+        houses = bar.add_task("house scenes", total=len({e.scene_id for e in eps}))
+        paths = habitat_export.export(kind, eps, out, split, lambda _: bar.advance(houses))
+    scenes = [p for p in paths if p.suffix == ".glb"]
+    console.print(f"wrote {len(scenes)} house scenes under {out / habitat_export.SCENES_DIR}")
+    for p in paths:
+        if p.suffix != ".glb" and not p.name.endswith(".stage_config.json"):
+            console.print(f"wrote {p}")
+    config = habitat_export.SERVER_CONFIG[kind]
+    console.print(f"serve it: python -m navprobe_envkit.habitat --config {config} "
+                  f"--split {split} --data-root {out} --gpu -1   (--gpu 0 with a GPU)")  # fmt: skip
+
+
+def _check_episode_options(kind: str, count: int, seed: int, split: str) -> None:
+    if kind not in ("vln", "objectnav"):
+        raise fail(f"--kind must be vln or objectnav, got {kind!r}")
+    if count < 1:
+        raise fail(f"--count must be >= 1, got {count}")
+    if seed < 0:
+        raise fail(f"--seed must be >= 0, got {seed}")
+    if not split or not all(c.isalnum() or c in "-_" for c in split):
+        raise fail(f"--split must be a name of letters, digits, - and _, got {split!r}")
 
 
 @app.command()

@@ -21,11 +21,12 @@ from PIL import Image
 
 GLB_MAGIC, GLB_VERSION = 0x46546C67, 2
 CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942
-FLOAT, UINT32 = 5126, 5125
+FLOAT, UINT32, UINT8 = 5126, 5125, 5121
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 LINEAR, LINEAR_MIPMAP_LINEAR, REPEAT = 9729, 9987, 10497
 TRIANGLES = 4
 UNLIT = "KHR_materials_unlit"
+OBJECT_ID = "_OBJECT_ID"  # per-vertex object ids, the custom attribute Magnum imports as such
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,8 @@ class Material:
 @dataclass
 class Primitive:
     """Indexed triangles: positions and normals (N, 3) float32, optional colours (N, 3)
-    float32 in [0, 1] and texture coordinates (N, 2) float32, indices (M,) uint32."""
+    float32 in [0, 1] (or uint8, written as exact bytes) and texture coordinates (N, 2)
+    float32, indices (M,) uint32."""
 
     positions: np.ndarray
     normals: np.ndarray
@@ -48,6 +50,7 @@ class Primitive:
     material: Material
     colors: np.ndarray | None = None
     uvs: np.ndarray | None = None
+    object_ids: np.ndarray | None = None
 
 
 @dataclass
@@ -68,13 +71,15 @@ class _Buffer:
         return len(self.views) - 1
 
     def accessor(self, array: np.ndarray, kind: str, target: int) -> int:
-        component = UINT32 if array.dtype == np.uint32 else FLOAT
+        component = {np.dtype(np.uint32): UINT32, np.dtype(np.uint8): UINT8}.get(array.dtype, FLOAT)
         entry = {
             "bufferView": self.view(np.ascontiguousarray(array).tobytes(), target),
             "componentType": component,
             "count": int(array.shape[0]),
             "type": kind,
         }
+        if component == UINT8:  # colours as bytes, read as [0, 1]
+            entry["normalized"] = True
         if kind == "VEC3" and component == FLOAT:  # POSITION needs its bounds
             entry["min"] = [float(v) for v in array.min(axis=0)]
             entry["max"] = [float(v) for v in array.max(axis=0)]
@@ -112,9 +117,16 @@ def glb_bytes(primitives: list[Primitive], name: str = "scene") -> bytes:
             "POSITION": buf.accessor(prim.positions.astype(np.float32), "VEC3", ARRAY_BUFFER),
             "NORMAL": buf.accessor(prim.normals.astype(np.float32), "VEC3", ARRAY_BUFFER),
         }
-        if prim.colors is not None:
+        if prim.colors is not None and prim.colors.dtype == np.uint8:
+            rgba = np.concatenate([prim.colors, np.full((len(prim.colors), 1), 255, np.uint8)], 1)
+            attributes["COLOR_0"] = buf.accessor(rgba, "VEC4", ARRAY_BUFFER)
+        elif prim.colors is not None:
             attributes["COLOR_0"] = buf.accessor(
                 prim.colors.astype(np.float32), "VEC3", ARRAY_BUFFER
+            )
+        if prim.object_ids is not None:
+            attributes[OBJECT_ID] = buf.accessor(
+                prim.object_ids.astype(np.uint32), "SCALAR", ARRAY_BUFFER
             )
         if prim.uvs is not None:
             attributes["TEXCOORD_0"] = buf.accessor(
@@ -179,7 +191,7 @@ def accessor_array(doc: dict, binary: bytes, index: int) -> np.ndarray:
     acc = doc["accessors"][index]
     view = doc["bufferViews"][acc["bufferView"]]
     width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
-    dtype = np.uint32 if acc["componentType"] == UINT32 else np.float32
+    dtype = {UINT32: np.uint32, UINT8: np.uint8}.get(acc["componentType"], np.float32)
     start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
     flat = np.frombuffer(binary, dtype, acc["count"] * width, start)
     return flat.reshape(acc["count"], width)

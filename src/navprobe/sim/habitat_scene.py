@@ -1,4 +1,4 @@
-"""A built-in house as Habitat scene files: render mesh, collision mesh, stage config.
+"""A built-in house as Habitat scene files: render mesh, semantic mesh, stage config.
 
 The render mesh (`{name}.glb`) holds the house's boxes with the colours the built-in
 renderer draws: each face's colour times its flat lighting (the fragment shader's key
@@ -12,9 +12,15 @@ Two departures from the built-in geometry, for habitat-sim's navmesh (`habitat_b
 the stairs have twice as many steps of half the rise on the same slope, and the floor-0
 slabs reach 0.2 m further down, out of sight.
 
+The semantic mesh (`{name}.semantic.glb`, the same boxes) carries each box's instance id
+per vertex, and `{name}.semantic.txt` (HM3D's semantic annotation format) names each
+id's category, so that habitat-sim's semantic camera sees the ids and categories the
+built-in renderer's instance buffer does.
+
 The stage config (`{name}.stage_config.json`, beside the render mesh, where habitat-sim
 looks for one of a scene file loaded without a scene dataset) says the files are y up,
--z forward: the built-in world frame is Habitat's, so positions carry over unchanged.
+-z forward (the built-in world frame is Habitat's, so positions carry over unchanged)
+and names the semantic files.
 """
 
 from __future__ import annotations
@@ -193,11 +199,44 @@ def half_steps(house: House) -> np.ndarray:
     return np.array(boxes, dtype=np.float64)
 
 
+def semantic_color(instance: np.ndarray) -> np.ndarray:
+    """The semantic mesh's colour (N, 3) uint8 of instance ids (N,): the id's 24 bits as
+    red, green, blue bytes (the hex colour the `.semantic.txt` lists)."""
+    ids = instance.astype(np.int64)
+    return np.stack([(ids >> 16) & 255, (ids >> 8) & 255, ids & 255], axis=1).astype(np.uint8)
+
+
+def semantic_primitives(scene: BoxScene) -> list[gltf.Primitive]:
+    """The boxes of `scene` with their instance ids as per-vertex object ids (habitat-sim
+    renders these as the semantic camera's ids and names them from the `.semantic.txt`),
+    and as vertex colours (`semantic_color`, which habitat-sim requires), untextured."""
+    v = box_vertices(scene)
+    material = gltf.Material("semantic")
+    indices = np.arange(len(v), dtype=np.uint32)
+    colors = semantic_color(v["instance"])
+    return [gltf.Primitive(v["position"], v["normal"], indices, material, colors,
+                           object_ids=v["instance"])]  # fmt: skip
+
+
+def semantic_text(scene: BoxScene) -> str:
+    """HM3D's semantic annotation file of `scene`: a header line, then one line per
+    instance `id,HEX,"category",region` (region -1: the house has no region records)."""
+    lines = ["HM3D Semantic Annotations"]
+    for iid in sorted(set(scene.instance.tolist())):
+        r, g, b = (int(c) for c in semantic_color(np.array([iid]))[0])
+        category = scene.instances[iid].category
+        lines.append(f'{iid},{r:02X}{g:02X}{b:02X},"{category}",-1')
+    return "\n".join(lines) + "\n"
+
+
 def stage_config(name: str) -> dict:
     """habitat-sim's stage attributes of `{name}.glb`: y up, -z front (the built-in
     frame), in metres, shown unlit."""
     return {
         "render_asset": f"{name}.glb",
+        "semantic_asset": f"{name}.semantic.glb",
+        "semantic_descriptor_filename": f"{name}.semantic.txt",
+        "has_semantic_textures": False,
         "up": [0.0, 1.0, 0.0],
         "front": [0.0, 0.0, -1.0],
         "units_to_meters": 1.0,
@@ -209,8 +248,11 @@ def write_scene(house: House, folder: Path, name: str) -> list[Path]:
     """Write `{name}.glb` and `{name}.stage_config.json` in
     `folder` (created); returns the paths written."""
     folder.mkdir(parents=True, exist_ok=True)
+    boxes = habitat_boxes(house)
     files = {
-        f"{name}.glb": gltf.glb_bytes(render_primitives(habitat_boxes(house)), name),
+        f"{name}.glb": gltf.glb_bytes(render_primitives(boxes), name),
+        f"{name}.semantic.glb": gltf.glb_bytes(semantic_primitives(boxes), name),
+        f"{name}.semantic.txt": semantic_text(boxes).encode(),
         f"{name}.stage_config.json": (json.dumps(stage_config(name), indent=2) + "\n").encode(),
     }
     written = []

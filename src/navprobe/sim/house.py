@@ -67,12 +67,21 @@ class HouseSpec:
     def scene_id(self) -> str:
         return f"builtin/house_s{self.seed}_f{self.floors}"
 
+    @property
+    def scene_file(self) -> str:
+        """The house's exported Habitat scene, relative to a data root's scenes folder
+        (`data/scene_datasets`), as Matterport3D's `mp3d/<id>/<id>.glb`."""
+        name = self.scene_id.split("/")[1]
+        return f"{self.scene_id}/{name}.glb"
+
     @staticmethod
     def parse(scene_id: str) -> HouseSpec:
-        m = re.fullmatch(r"builtin/house_s(\d+)_f([12])", scene_id)
+        """The house named by a built-in scene id, or by its exported scene file."""
+        m = re.fullmatch(r"builtin/house_s(\d+)_f([12])(?:/house_s\1_f\2\.glb)?", scene_id)
         if not m:
             raise ValueError(
-                f"not a built-in scene id: {scene_id!r} (expected builtin/house_s<seed>_f<1|2>)"
+                f"not a built-in scene id: {scene_id!r} (expected builtin/house_s<seed>_f<1|2>"
+                " or its exported scene file builtin/house_s<seed>_f<1|2>/house_s<seed>_f<1|2>.glb)"
             )
         return HouseSpec(int(m.group(1)), int(m.group(2)))
 

@@ -1,10 +1,11 @@
 """The Habitat backend: habitat-lab's Env behind the server kit's backend interface.
 
-NEEDS habitat-sim and habitat-lab (0.3.x; 0.2.3+ where the API allows), a GPU with EGL
-and the benchmark's episode and scene files. NOT RUN on the machine it was written on
-(no GPU, no Habitat, no Matterport3D/HM3D data there): only the pure modules it calls
-(`frames`, `config`, `datasets`, `metrics`, `follower`) are tested. Imported only when
-serving (`python -m navprobe_envkit.habitat`).
+NEEDS habitat-sim and habitat-lab (0.3.x; 0.2.5+ where the API allows), EGL (a GPU, or
+the CPU through Mesa with `gpu_device_id` -1) and the benchmark's episode and scene
+files. Tested (tests marked `habitat`) with habitat-sim 0.3.3 and habitat-lab 0.3.3 on
+the CPU, on built-in houses exported as Habitat scenes (`navprobe sim export-habitat`);
+NOT RUN on a GPU or on Matterport3D/HM3D scenes. Imported only when serving
+(`python -m navprobe_envkit.habitat`).
 
 Observations, moves and metrics are the protocol's records (`navprobe_envkit.protocol`):
 Habitat world frame (y up, metres), yaw in radians, depth as metric z-depth.
@@ -15,6 +16,10 @@ episode's scene dataset config made absolute, and every scene file checked at th
 the loader built; VLN needs its gt file (nDTW) and, unless `exact_dtw`, fastdtw.
 Episodes are keyed (scene name, episode id) with habitat-lab's ids: ObjectNav ids are the
 episode's index in its scene's content file.
+
+With `semantic`, a semantic camera (the RGB camera's twin) gives each view's instance ids
+and their categories (the scene's semantic annotations: HM3D `.semantic.txt`, MP3D
+`.house`), for the sensor detector; scenes without annotations send none.
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ class HabitatBackend:
     """One habitat-lab Env for one benchmark split, reset to the episodes clients ask for.
 
     `data_root` holds `data/` (datasets and scenes; resolved to an absolute path);
-    `frame_every` is how often `move_to` records an RGB frame; `stop_radius` (geodesic
+    `gpu_device_id` -1 renders on the CPU; `semantic` adds the semantic camera;
+    `frame_every` is how often `move_to` records an RGB frame; `stop_radius` (planar
     metres) ends a `move_to`; `exact_dtw` computes nDTW by exact DTW instead of fastdtw.
     """
 
@@ -57,6 +63,7 @@ class HabitatBackend:
         frame_every: int = 2,
         stop_radius: float = follower.STOP_RADIUS,
         exact_dtw: bool = False,
+        semantic: bool = True,
     ) -> None:
         self.bench = config.benchmark(benchmark)
         self.data_root = os.path.abspath(data_root)
@@ -74,11 +81,12 @@ class HabitatBackend:
             base.habitat.simulator.agents.keys(), habitat.__version__, self.bench.base_config
         )
         settings = config.paper_settings(
-            self.bench, split, self.data_root, config.Camera(), gpu_device_id
+            self.bench, split, self.data_root, config.Camera(), gpu_device_id, semantic
         )
         if self.bench.dataset_type == config.BENCHMARKS["rxr"].dataset_type:
             _register_rxr_dataset()
-        cfg = habitat.get_config(self.bench.base_config, config.habitat_overrides(settings))
+        overrides = config.sensor_overrides(semantic) + config.habitat_overrides(settings)
+        cfg = habitat.get_config(self.bench.base_config, overrides)
         dataset = make_dataset(id_dataset=cfg.habitat.dataset.type, config=cfg.habitat.dataset)
         for e in dataset.episodes:
             e.scene_dataset_config = datasets.absolute_config(
@@ -97,6 +105,7 @@ class HabitatBackend:
             for e in self.env.episodes
         }
         self.camera = config.Camera()
+        self._categories: dict[int, str] = {}
         self._reset_state(0)
 
     # -- backend interface -----------------------------------------------------------------
@@ -113,6 +122,7 @@ class HabitatBackend:
         self.env.current_episode = found
         self._reset_state(episode.get("max_actions") or config.MAX_EPISODE_STEPS)
         self._last = self.env.reset()
+        self._categories = _semantic_categories(self.env.sim) if "semantic" in self._last else {}
         self._positions = [self._pose()["position"]]
         self._follower = ShortestPathFollower(self.env.sim, self.stop_radius, return_one_hot=False)
         return self.observe()
@@ -259,9 +269,20 @@ class HabitatBackend:
             "heading": 0.0,
             "min_depth": cam.min_depth,
             "max_depth": cam.max_depth,
-            "segmentation": None,
-            "segment_names": None,
+            **self._segments(observations),
         }
+
+    def _segments(self, observations: Any) -> dict[str, Any]:
+        """The view's instance ids and the category of each id in view, or None for both
+        when the scene has no semantic annotations (or no semantic camera is on)."""
+        if not self._categories:
+            return {"segmentation": None, "segment_names": None}
+        ids = np.asarray(observations["semantic"]).reshape(self.camera.height, -1)
+        seg = ids.astype(np.int32)
+        names = {
+            int(i): self._categories[int(i)] for i in np.unique(seg) if int(i) in self._categories
+        }
+        return {"segmentation": seg, "segment_names": names}
 
     def _next_action(self, goal: list) -> int:
         action = self._follower.get_next_action(np.asarray(goal, dtype=np.float32))
@@ -272,7 +293,7 @@ class HabitatBackend:
         return float(self.env.sim.geodesic_distance(list(point), [list(g) for g in goals]))
 
     def _distance_to(self, goal: list) -> float:
-        return self._geodesic(self._pose()["position"], [goal])
+        return follower.planar_distance(self._pose()["position"], goal)
 
     def _snap(self, point: list, island: int) -> list:
         target = np.asarray(point, dtype=np.float32)
@@ -284,6 +305,18 @@ class HabitatBackend:
     def _navigable(self, point: list, max_y_delta: float) -> bool:
         target = np.asarray(point, dtype=np.float32)
         return bool(self.env.sim.pathfinder.is_navigable(target, max_y_delta))
+
+
+def _semantic_categories(sim: Any) -> dict[int, str]:
+    """Semantic id -> category name of the loaded scene's annotated objects (id 0 and
+    unnamed or "Unknown" categories left out)."""
+    scene = sim.semantic_scene
+    out: dict[int, str] = {}
+    for obj in getattr(scene, "objects", None) or []:
+        category = obj.category.name() if obj is not None and obj.category is not None else ""
+        if obj is not None and obj.semantic_id > 0 and category and category != "Unknown":
+            out[int(obj.semantic_id)] = category
+    return out
 
 
 def _built_files(episode: Any) -> list:

@@ -67,8 +67,11 @@ def check_versions_match(sim: Check, lab: Check) -> Check | None:
     return Check("habitat versions", ok, detail)
 
 
-def check_gpu(dev: str = "/dev") -> Check:
-    """A GPU device node and an EGL library (habitat-sim headless renders through EGL)."""
+def check_gpu(dev: str = "/dev", gpu_device_id: int = 0) -> Check:
+    """A GPU device node and an EGL library (habitat-sim headless renders through EGL);
+    with `gpu_device_id` -1 (rendering on the CPU), Mesa's EGL and its software driver."""
+    if gpu_device_id < 0:
+        return check_cpu_egl()
     devices = glob.glob(os.path.join(dev, "nvidia[0-9]*")) + glob.glob(
         os.path.join(dev, "dri", "renderD*")
     )
@@ -79,6 +82,24 @@ def check_gpu(dev: str = "/dev") -> Check:
     lacking += [] if egl else ["no libEGL"]
     return Check("EGL/GPU", False, "; ".join(lacking) + "; install the GPU driver with its EGL "
                  "library (NVIDIA: the driver's libnvidia-gl package)")  # fmt: skip
+
+
+MESA_DRIVERS = ("/usr/lib/x86_64-linux-gnu/dri", "/usr/lib/aarch64-linux-gnu/dri", "/usr/lib/dri",
+                "/usr/lib64/dri")  # fmt: skip
+MESA_PACKAGES = "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri"
+
+
+def check_cpu_egl(drivers: Sequence[str] = MESA_DRIVERS) -> Check:
+    """Mesa's EGL and its llvmpipe driver (swrast_dri.so), which habitat-sim renders
+    through with gpu_device_id -1."""
+    egl, mesa = ctypes.util.find_library("EGL"), ctypes.util.find_library("EGL_mesa")
+    swrast = next((p for d in drivers for p in [os.path.join(d, "swrast_dri.so")]
+                   if os.path.isfile(p)), None)  # fmt: skip
+    if egl and mesa and swrast:
+        return Check("EGL (CPU)", True, f"{egl}, {mesa}, {swrast}: rendering on the CPU")
+    lacking = [name for name, found in (("libEGL", egl), ("Mesa's libEGL_mesa", mesa),
+                                        ("Mesa's swrast_dri.so", swrast)) if not found]  # fmt: skip
+    return Check("EGL (CPU)", False, f"no {', '.join(lacking)}; install {MESA_PACKAGES}")
 
 
 def check_benchmark(bench: Benchmark, split: str, data_root: str) -> list[Check]:
@@ -113,9 +134,10 @@ def run_checks(
     split: str = "val_unseen",
     importer: Callable = importlib.import_module,
     exact_dtw: bool = False,
+    gpu_device_id: int = 0,
 ) -> list[Check]:
     """Every check, in the order a user fixes them. ObjectNav always uses the `val` split;
-    VLN needs fastdtw for nDTW unless `exact_dtw`."""
+    VLN needs fastdtw for nDTW unless `exact_dtw`; `gpu_device_id` -1 checks CPU EGL."""
     sim = check_module("habitat_sim", HABITAT_SIM, importer)
     lab = check_module("habitat", HABITAT_LAB, importer)
     checks = [check_python(), check_module("numpy", "pip install numpy", importer),
@@ -125,7 +147,7 @@ def run_checks(
     checks += [sim, lab]
     match = check_versions_match(sim, lab)
     checks += [match] if match else []
-    checks.append(check_gpu())
+    checks.append(check_gpu(gpu_device_id=gpu_device_id))
     for name in benchmarks:
         bench = BENCHMARKS[name]
         checks += check_benchmark(bench, "val" if bench.kind == "objectnav" else split, data_root)

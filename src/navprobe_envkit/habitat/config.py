@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 AGENT_NAME = "main_agent"
+SEMANTIC_SENSOR = "semantic_sensor"
 MAIN_AGENT = f"habitat.simulator.agents.{AGENT_NAME}"
 HM3D_V2_SCENE_DATASET = (
     "data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json"
@@ -103,11 +104,13 @@ def paper_settings(
     data_root: str = ".",
     camera: Camera | None = None,
     gpu_device_id: int = 0,
+    semantic: bool = False,
 ) -> dict[str, Any]:
     """Dotted habitat-lab config key -> value for `bench` on `split` with the paper's setup.
 
     Paths are absolute (`data_root` resolved against the working directory) with
-    `{split}` filled in.
+    `{split}` filled in. `gpu_device_id` -1 renders on the CPU (Mesa's EGL). `semantic`
+    configures a semantic camera like the RGB one (`sensor_overrides` adds it first).
     """
     cam = camera or Camera()
     root = os.path.abspath(data_root)
@@ -129,15 +132,25 @@ def paper_settings(
     }
     if bench.scene_dataset != "default":
         settings["habitat.simulator.scene_dataset"] = os.path.join(root, bench.scene_dataset)
-    settings.update(_sensor_settings(f"{agent_key}.sim_sensors", cam))
+    settings.update(_sensor_settings(f"{agent_key}.sim_sensors", cam, semantic))
     return settings
 
 
-def _sensor_settings(prefix: str, cam: Camera) -> dict[str, Any]:
-    """Identical RGB and depth sensors, plus the depth range in metres (not normalised)."""
+def sensor_overrides(semantic: bool) -> list[str]:
+    """Hydra overrides adding the sensors habitat-lab's benchmark configs lack: a semantic
+    camera (instance ids per pixel) when `semantic`; they go before `habitat_overrides`."""
+    if not semantic:
+        return []
+    return [f"+habitat/simulator/sim_sensors@{MAIN_AGENT}.sim_sensors.{SEMANTIC_SENSOR}="
+            f"{SEMANTIC_SENSOR}"]  # fmt: skip
+
+
+def _sensor_settings(prefix: str, cam: Camera, semantic: bool = False) -> dict[str, Any]:
+    """Identical RGB, depth (and semantic) sensors, plus the depth range in metres (not
+    normalised)."""
     orientation = [math.radians(cam.pitch_deg), 0.0, 0.0]
     settings: dict[str, Any] = {}
-    for sensor in ("rgb_sensor", "depth_sensor"):
+    for sensor in ("rgb_sensor", "depth_sensor", *([SEMANTIC_SENSOR] if semantic else [])):
         key = f"{prefix}.{sensor}"
         settings[f"{key}.width"] = cam.width
         settings[f"{key}.height"] = cam.height
@@ -151,12 +164,20 @@ def _sensor_settings(prefix: str, cam: Camera) -> dict[str, Any]:
 
 
 def check_habitat_lab(habitat_lab_version: str) -> None:
-    """ValueError for habitat-lab before 0.2.3, whose yacs configs (upper-case keys)
-    these settings do not cover."""
+    """ValueError for habitat-lab before 0.2.5: before 0.2.3 its yacs configs (upper-case
+    keys) are not these settings', and 0.2.3-0.2.4 never rebuild the navmesh for the
+    configured agent (`default_agent_navmesh` came with 0.2.5), so navigable area and
+    geodesics would be the scene file's, not the paper's."""
     parts = tuple(int(p) for p in re.findall(r"\d+", habitat_lab_version)[:3])
     if parts < (0, 2, 3):
         raise ValueError(f"habitat-lab {habitat_lab_version} predates hydra configs "
                          f"(0.2.3); install habitat-lab 0.3.x")  # fmt: skip
+    if parts < (0, 2, 5):
+        raise ValueError(
+            f"habitat-lab {habitat_lab_version} does not rebuild the navmesh "
+            "for the configured agent (default_agent_navmesh came with 0.2.5): "
+            "its geodesics are not the paper's; install habitat-lab 0.3.x"
+        )
 
 
 def check_agent_names(agent_names: Any, habitat_lab_version: str, base_config: str) -> None:

@@ -2,7 +2,8 @@
 habitat (the backend binds them to habitat-lab's ShortestPathFollower and the Env).
 
 Actions are habitat's discrete ids: STOP 0, MOVE_FORWARD 1, TURN_LEFT 2, TURN_RIGHT 3.
-Distances are geodesic metres; points are world-frame (x, y, z).
+Points are world-frame (x, y, z), y up, metres; arrival is judged by planar (x-z)
+distance, as the authors' adapter does.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def follow(
     `next_action(goal)` is the follower's next action (STOP once within its goal radius or
     when it cannot plan; STOP is never executed here: ending the episode is the agent's
     call); `step(action)` acts and returns False when the episode's budget is spent;
-    `distance(goal)` is the agent's geodesic distance to `goal` now.
+    `distance(goal)` is the agent's planar distance to `goal` now (metres).
     """
     actions, truncated = 0, False
     while actions < max_actions:
@@ -53,6 +54,12 @@ def follow(
 
 
 NAVIGABLE_Y_DELTA = 0.5  # metres: habitat-sim's `is_navigable` default height tolerance
+SNAP_MAX_HEIGHT_DELTA = 0.5  # metres: a snapped goal further above or below the agent is kept raw
+
+
+def planar_distance(a: Sequence[float], b: Sequence[float]) -> float:
+    """Horizontal (x-z) distance between world points, metres."""
+    return math.hypot(float(a[0]) - float(b[0]), float(a[2]) - float(b[2]))
 
 
 def snap_to_island(
@@ -77,8 +84,13 @@ def choose_goal(
     """The point `move_to` walks to: `goal` itself when it is navigable (within
     NAVIGABLE_Y_DELTA of the navmesh, `is_navigable(point, max_y_delta)`) on the agent's
     island, as given; otherwise the nearest navigable point of the agent's island (None
-    if there is none)."""
+    if there is none), unless that point is more than SNAP_MAX_HEIGHT_DELTA above or
+    below the agent: then `goal` as given, as the authors do, so that a goal beside the
+    agent never snaps onto the floor above or below it."""
     point = [float(v) for v in goal]
     if is_navigable(point, NAVIGABLE_Y_DELTA) and island_of(point) == island_of(agent_position):
         return point
-    return snap_to_island(point, agent_position, snap, island_of)
+    snapped = snap_to_island(point, agent_position, snap, island_of)
+    if snapped is not None and abs(snapped[1] - float(agent_position[1])) > SNAP_MAX_HEIGHT_DELTA:
+        return point
+    return snapped

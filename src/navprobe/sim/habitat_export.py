@@ -1,0 +1,76 @@
+"""Built-in episodes and houses as a Habitat data root, for the Habitat server.
+
+The data root holds `data/` as habitat-lab's benchmark configs expect it (the paths of
+`navprobe_envkit.habitat.config.BENCHMARKS`):
+
+- `data/scene_datasets/builtin/<house>/<house>.glb` and `<house>.stage_config.json`: each
+  house's scene (`habitat_scene`), named in episodes as `builtin/<house>/<house>.glb`
+  under the scenes folder, as Matterport3D's `mp3d/<id>/<id>.glb` are;
+- VLN: `data/datasets/R2R_VLNCE_v1-3_preprocessed/<split>/<split>.json.gz` and
+  `<split>_gt.json.gz` (VLN-CE R2R);
+- ObjectNav: `data/datasets/objectnav/hm3d/v2/<split>/<split>.json.gz` and its
+  `content/<house>.json.gz` files (HM3D ObjectNav v2).
+
+No navmesh is written: habitat-lab (0.2.5 and later) builds one for the configured agent
+when it loads a scene (`default_agent_navmesh`), from the agent's radius and height and
+its 0.2 m climb and 45 degree slope. The same episode files run on the built-in
+simulator too (`--env builtin` reads the scene file names as its houses).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+
+from navprobe.episodes.formats import EpisodeSpec
+from navprobe.episodes.writers import write_objectnav_dataset, write_vln_dataset
+from navprobe.sim.habitat_scene import write_scene
+from navprobe.sim.house import HouseSpec, generate_house
+
+SCENES_DIR = Path("data/scene_datasets")
+EPISODE_DIRS = {
+    "vln": Path("data/datasets/R2R_VLNCE_v1-3_preprocessed"),
+    "objectnav": Path("data/datasets/objectnav/hm3d/v2"),
+}
+SERVER_CONFIG = {"vln": "r2r", "objectnav": "objectnav"}
+
+
+def as_exported(episode: EpisodeSpec) -> EpisodeSpec:
+    """`episode` naming its house by the exported scene file."""
+    return dataclasses.replace(episode, scene_id=HouseSpec.parse(episode.scene_id).scene_file)
+
+
+def episode_folder(root: Path, kind: str, split: str) -> Path:
+    """Where the episodes of `kind` on `split` go under the data root `root`."""
+    return root / EPISODE_DIRS[kind] / split
+
+
+def export(
+    kind: str,
+    episodes: Iterable[EpisodeSpec],
+    root: Path,
+    split: str,
+    on_house: Callable[[str], None] = lambda name: None,
+) -> list[Path]:
+    """Write `episodes` of `kind` ("vln" | "objectnav") and their houses' scenes under the
+    data root `root`; `on_house` is called with each house's name once written. Returns
+    the files written."""
+    eps = [as_exported(e) for e in episodes]
+    written: list[Path] = []
+    for spec in _houses(eps):
+        name = spec.scene_id.split("/")[1]
+        house = generate_house(spec.seed, spec.floors)
+        written += write_scene(house, root / SCENES_DIR / spec.scene_id, name)
+        on_house(name)
+    write = write_vln_dataset if kind == "vln" else write_objectnav_dataset
+    return written + write(eps, root / EPISODE_DIRS[kind], split)
+
+
+def _houses(eps: list[EpisodeSpec]) -> Iterator[HouseSpec]:
+    seen: set[HouseSpec] = set()
+    for e in eps:
+        spec = HouseSpec.parse(e.scene_id)
+        if spec not in seen:
+            seen.add(spec)
+            yield spec
