@@ -549,10 +549,13 @@ def test_goals_are_snapped_only_when_not_navigable_from_the_agent(goal, chosen, 
     assert ("is_navigable", 0.5) in mesh.calls
 
 
-def test_a_goal_whose_nearest_navigable_point_is_on_another_floor_is_kept_raw():
-    # A goal in a stairwell gap: the nearest navmesh point is on the floor above (3 m up).
+def test_a_goal_is_never_snapped_onto_another_floor():
+    # Two floors (y 0 and 3); for z > 4 the floor-0 navmesh is blocked (a wall below a
+    # floor-1 room), and a point there snaps to floor 1 when it is nearer to it.
     def snap(point, island):
-        return [point[0], 3.0 if point[2] > 4 else 0.0, point[2]]
+        if point[2] > 4:
+            return [point[0], 3.0, point[2]] if point[1] > 1.5 else [point[0], 0.0, 3.9]
+        return [point[0], 0.0 if point[1] < 1.5 else 3.0, point[2]]
 
     def not_navigable(point, max_y_delta):
         return False
@@ -560,12 +563,16 @@ def test_a_goal_whose_nearest_navigable_point_is_on_another_floor_is_kept_raw():
     def one_island(point):
         return 0
 
-    above = follower.choose_goal([2.0, 0.0, 5.0], [0, 0, 0], not_navigable, snap, one_island)
-    assert above == [2.0, 0.0, 5.0]  # kept as given: walking there stays on this floor
-    same = follower.choose_goal([2.0, 0.0, 1.0], [0, 0, 0], not_navigable, snap, one_island)
-    assert same == [2.0, 0.0, 1.0]  # snapped, on the agent's floor
-    upstairs = follower.choose_goal([2.0, 2.8, 5.0], [0, 3.0, 0], not_navigable, snap, one_island)
-    assert upstairs == [2.0, 3.0, 5.0]  # the agent upstairs: the snap is on its floor
+    def choose(goal, agent):
+        return follower.choose_goal(goal, agent, not_navigable, snap, one_island)
+
+    assert choose([2.0, 0.2, 1.0], [0, 0, 0]) == [2.0, 0.0, 1.0]  # snapped on this floor
+    # 1.8 m up above the blocked spot: the nearest point is upstairs; the goal's (x, z) at
+    # the agent's height is taken instead, on the agent's floor.
+    assert choose([2.0, 1.8, 5.0], [0, 0, 0]) == [2.0, 0.0, 3.9]
+    assert choose([2.0, 2.8, 5.0], [0, 3.0, 0]) == [2.0, 3.0, 5.0]  # upstairs: its floor
+    # Nothing on the agent's floor near the goal: stay rather than change floors.
+    assert choose([2.0, 1.8, 1.0], [0, 7.0, 0]) is None
 
 
 def test_arrival_is_judged_by_planar_distance():

@@ -54,7 +54,7 @@ def follow(
 
 
 NAVIGABLE_Y_DELTA = 0.5  # metres: habitat-sim's `is_navigable` default height tolerance
-SNAP_MAX_HEIGHT_DELTA = 0.5  # metres: a snapped goal further above or below the agent is kept raw
+SNAP_MAX_HEIGHT_DELTA = 0.5  # metres: a snapped goal further above or below is another floor
 
 
 def planar_distance(a: Sequence[float], b: Sequence[float]) -> float:
@@ -81,16 +81,24 @@ def choose_goal(
     snap: Callable[[Sequence[float], int], Sequence[float]],
     island_of: Callable[[Sequence[float]], int],
 ) -> list | None:
-    """The point `move_to` walks to: `goal` itself when it is navigable (within
-    NAVIGABLE_Y_DELTA of the navmesh, `is_navigable(point, max_y_delta)`) on the agent's
-    island, as given; otherwise the nearest navigable point of the agent's island (None
-    if there is none), unless that point is more than SNAP_MAX_HEIGHT_DELTA above or
-    below the agent: then `goal` as given, as the authors do, so that a goal beside the
-    agent never snaps onto the floor above or below it."""
+    """The point `move_to` walks to, never on another floor than the agent's for a goal
+    that is not navigable.
+
+    `goal` itself when it is navigable (within NAVIGABLE_Y_DELTA of the navmesh,
+    `is_navigable(point, max_y_delta)`) on the agent's island, as given. Otherwise the
+    nearest navigable point of the agent's island if it is within SNAP_MAX_HEIGHT_DELTA
+    of the agent's height; else the nearest one to the goal's (x, z) at the agent's
+    height, if that is; else None (stay). The authors keep the raw goal in that last
+    case, but habitat's path planner then snaps it itself, onto the other floor: on an
+    exported two-floor house, 2 of 3 goals 1.8 m above a blocked floor-0 spot were
+    walked to on floor 1.
+    """
     point = [float(v) for v in goal]
     if is_navigable(point, NAVIGABLE_Y_DELTA) and island_of(point) == island_of(agent_position):
         return point
-    snapped = snap_to_island(point, agent_position, snap, island_of)
-    if snapped is not None and abs(snapped[1] - float(agent_position[1])) > SNAP_MAX_HEIGHT_DELTA:
-        return point
-    return snapped
+    agent_y = float(agent_position[1])
+    for query in (point, [point[0], agent_y, point[2]]):
+        snapped = snap_to_island(query, agent_position, snap, island_of)
+        if snapped is not None and abs(snapped[1] - agent_y) <= SNAP_MAX_HEIGHT_DELTA:
+            return snapped
+    return None
