@@ -157,3 +157,29 @@ def test_scripted_agent_plays_an_objectnav_episode_on_habitat(objectnav, data_ro
     got = _run(objectnav, f"{folder / 'val.json.gz'}#0", tmp_path / "objectnav")
     assert got["error"] is None and {"success", "spl", "dtg"} <= set(got)
     assert _detections(tmp_path / "objectnav") > 0
+
+
+@pytest.fixture(scope="module")
+def r2r_without_semantics(data_root, tmp_path_factory):
+    log = tmp_path_factory.mktemp("plain_server") / "server.log"
+    proc, address = start_server(log, "--config", "r2r", "--split", "val", "--data-root",
+                                 str(data_root), "--no-semantic")  # fmt: skip
+    yield address
+    proc.terminate()
+    proc.wait(30)
+
+
+def test_the_sensor_detector_is_refused_where_habitat_sends_no_segmentation(
+    r2r_without_semantics, data_root, tmp_path
+):
+    episodes = habitat_export.episode_folder(data_root, "vln", "val") / "val.json.gz"
+    out = tmp_path / "eval"
+    cmd = [str(NAVPROBE), "eval", "--dataset", str(episodes), "--env", r2r_without_semantics,
+           "--out", str(out)]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600,
+                          env={"NAVPROBE_ENV_TOKEN": TOKEN, "PATH": "/usr/bin:/bin"})  # fmt: skip
+    assert done.returncode == 1
+    assert "stopped: the world sends no segmentation" in done.stderr.replace("\n", " ")
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 1 and rows[0]["error_kind"] == "unsupported_world"  # then it stopped
+    assert rows[0].get("costs", {}).get("calls", 0) == 0

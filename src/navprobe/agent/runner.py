@@ -17,7 +17,10 @@ from typing import Any
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import EpisodeOutcome, NavProbeAgent, Task
 from navprobe.core.episode import EpisodeSpec
+from navprobe.core.observation import Observation
 from navprobe.envs.base import Environment
+
+UNSUPPORTED_WORLD = "unsupported_world"  # error_kind: the world cannot serve the detector
 
 
 def task_of(episode: EpisodeSpec) -> Task:
@@ -39,9 +42,11 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     config.json holds `run_config` and the hash of `hashed`, the part of it that changes
     results (default: all of it).
 
-    `ended_by` "error" (a model call failed) or "crash" (an exception in the agent or
-    the world: its reset, a step or its metrics) marks an episode that is an error, not
-    a result; `error_kind` says which ("model", "model_connection" or "crash"); a crash's
+    `ended_by` "error" (a model call failed, or the world cannot serve the agent's
+    detector) or "crash" (an exception in the agent or the world: its reset, a step or
+    its metrics) marks an episode that is an error, not a result; `error_kind` says
+    which ("model", "model_connection", UNSUPPORTED_WORLD, checked on the first
+    observation before any model call, or "crash"); a crash's
     traceback goes to `error.txt`. config.json gets, at the end, what the
     model requests carried in practice (`model_in_use`: structured mode, token
     parameter and limits learnt during the run), outside the hashed configuration.
@@ -51,9 +56,11 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     _write_json(folder / "config.json", config)
     started = False
     try:
-        env.reset(episode)
+        first = env.reset(episode)
         started = True
-        outcome = agent.run(env, task_of(episode), folder)
+        refusal = world_refusal(agent, first)
+        outcome = (EpisodeOutcome(ended_by="error", error=refusal, error_kind=UNSUPPORTED_WORLD)
+                   if refusal else agent.run(env, task_of(episode), folder))  # fmt: skip
     except Exception as exc:  # an episode's crash is recorded, not raised
         outcome = _crashed(folder, exc)
     in_use = getattr(agent.reasoner, "in_use", None)
@@ -71,6 +78,13 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     }  # fmt: skip
     _write_json(folder / "metrics.json", metrics)
     return metrics
+
+
+def world_refusal(agent: NavProbeAgent, first: Observation) -> str | None:
+    """Why the agent cannot play in the world that sent `first` (its detector needs what
+    the world does not send), checked before any model call; None when it can."""
+    refusal = getattr(agent.detector_factory, "refusal", None)
+    return refusal(first.view) if refusal is not None else None
 
 
 def _crashed(folder: Path, exc: Exception) -> EpisodeOutcome:

@@ -184,6 +184,8 @@ def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures
     done = f"{len(outcome.written)} episodes run, {outcome.skipped} already done"
     console.print(f"{done}: {outcome.tally.text()}; tables: navprobe report {out}",
                   highlight=False)  # fmt: skip
+    if outcome.aborted and outcome.abort_kind != "model_connection":
+        raise fail(f"stopped: {outcome.aborted}", 1)
     if outcome.aborted:
         raise fail(f"stopped: {outcome.aborted}; when the model answers again, rerun the "
                    "command with --retry-errors", 1)  # fmt: skip

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from navprobe.agent.config import AgentConfig
-from navprobe.agent.runner import config_hash
+from navprobe.agent.runner import UNSUPPORTED_WORLD, config_hash
 from navprobe.core.camera import CameraConfig
 from navprobe.core.episode import EpisodeSpec
 from navprobe.eval.costs import ModelPrice
@@ -106,6 +106,7 @@ class EvalOutcome:
     skipped: int = 0
     tally: Tally = field(default_factory=Tally)
     aborted: str | None = None  # why the evaluation stopped before the last job
+    abort_kind: str | None = None  # the error_kind that stopped it
 
 
 class CodeChanged(ValueError):
@@ -194,10 +195,14 @@ def evaluate(
             outcome.tally.add(row)
             if on_row:
                 on_row(row, outcome.tally)
+            if row.get("error_kind") == UNSUPPORTED_WORLD:  # every episode would be refused
+                outcome.aborted, outcome.abort_kind = str(row["error"]), UNSUPPORTED_WORLD
+                break
             unreachable = unreachable + 1 if row.get("error_kind") == "model_connection" else 0
             if max_connection_failures and unreachable >= max_connection_failures:
                 outcome.aborted = (f"{unreachable} episodes in a row could not reach the model "
                                    f"(last: {row['error']})")  # fmt: skip
+                outcome.abort_kind = "model_connection"
                 break
         return outcome
     finally:

@@ -9,12 +9,37 @@ from __future__ import annotations
 
 import importlib.util
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+from navprobe.core.observation import View
 from navprobe.perception.detector import Detector, SensorDetector
 
 DETECTORS = ("sensor", "yolo-world")
-DetectorFactory = Callable[[Sequence[str]], Detector]
+NO_SEGMENTATION = (
+    "the world sends no segmentation, which --detector sensor reads: use --detector "
+    "yolo-world --yolo-weights FILE (on Habitat, --detector sensor works on scenes with "
+    "semantic annotations, served without --no-semantic)"
+)
+
+
+@dataclass(frozen=True)
+class DetectorFactory:
+    """Makes detector `name` for the landmark categories the agent chose at step 0;
+    `needs_segmentation` when the detector reads the world's segmentation, not images."""
+
+    name: str
+    make: Callable[[Sequence[str]], Detector]
+    needs_segmentation: bool = False
+
+    def __call__(self, categories: Sequence[str]) -> Detector:
+        return self.make(categories)
+
+    def refusal(self, view: View) -> str | None:
+        """Why this detector cannot work in the world that sent `view` (one line), or None."""
+        if self.needs_segmentation and (view.segmentation is None or view.segment_names is None):
+            return NO_SEGMENTATION
+        return None
 
 
 def check_detector(name: str, weights: Path | None) -> None:
@@ -39,7 +64,7 @@ def detector_factory(name: str, threshold: float, seed: int,
     score kept and `seed` drives the sensor detector's noise."""
     check_detector(name, weights)
     if name == "sensor":
-        return lambda categories: SensorDetector(categories, threshold, seed=seed)
+        return DetectorFactory(name, lambda c: SensorDetector(c, threshold, seed=seed), True)
     from navprobe.perception.yolo_world import YoloWorldDetector
 
-    return lambda categories: YoloWorldDetector(categories, weights, threshold)
+    return DetectorFactory(name, lambda c: YoloWorldDetector(c, weights, threshold))
