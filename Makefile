@@ -33,7 +33,7 @@ $(STAMP): pyproject.toml
 	@echo "Installed. Next time this step is skipped."
 	@touch $(STAMP)
 
-$(HABITAT_STAMP): pyproject.toml $(HABITAT_WHEEL)
+$(HABITAT_STAMP): $(HABITAT_WHEEL)
 	@echo "Building $(VENV)/habitat for the Habitat server tests: habitat-sim from"
 	@echo "$(HABITAT_WHEEL), habitat-lab (about 1 GB, a few minutes)."
 	$(HABITAT_PYTHON) -m venv $(VENV)/habitat

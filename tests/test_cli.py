@@ -114,3 +114,10 @@ def test_run_with_report_writes_the_episode_page(tmp_path):
     assert f"episode page: {page}" in res.stdout.replace("\n", "")
     steps = (tmp_path / "run" / "trace.jsonl").read_text().splitlines()
     assert f'data-decisions="{len(steps) - 1}"' in page.read_text()  # all but the initial step
+
+
+def test_serve_env_habitat_says_how_to_start_the_habitat_server():
+    res = navprobe("serve-env", "habitat", "--config", "objectnav", "--split", "val")
+    assert res.returncode == 2, res.stderr
+    assert "-m navprobe_envkit.habitat --config objectnav" in res.stdout
+    assert "--check-install" in res.stdout and "docs/habitat.md" in res.stdout

@@ -12,6 +12,7 @@ import logging
 import os
 import signal
 import sys
+from pathlib import Path
 from typing import Any
 
 import typer
@@ -43,6 +44,41 @@ def builtin(
         camera = CameraConfig(width=width, height=height)
     backend = BuiltinBackend(BuiltinEnv(camera=camera, max_actions=max_actions))
     serve_backend(backend, host, port, unix, token_env, allow_remote)
+
+
+@app.command("habitat", context_settings={"allow_extra_args": True,
+                                          "ignore_unknown_options": True})  # fmt: skip
+def habitat(
+    config: str = typer.Option("r2r", help="benchmark: r2r, rxr or objectnav"),
+) -> None:
+    """Say how to start the Habitat server (it runs beside habitat-sim, not here); exit 2."""
+    print(habitat_instructions(config))
+    raise typer.Exit(2)
+
+
+def habitat_instructions(config: str) -> str:
+    """How to start the Habitat server for `config`, with this checkout's paths."""
+    src = Path(__file__).resolve().parents[2]
+    venv = src.parent / ".venv" / "habitat" / "bin" / "python"
+    python = str(venv) if venv.exists() else "python"
+    split = "val" if config == "objectnav" else "val_unseen"
+    lines = [
+        "The Habitat server runs in the Python environment that has habitat-sim and",
+        "habitat-lab (not NavProbe's), with NavProbe's src/ on PYTHONPATH:",
+        "",
+        f"  PYTHONPATH={src} {python} -m navprobe_envkit.habitat --config {config} \\",
+        f"      --split {split} --data-root DATA_ROOT --check-install",
+        f"  NAVPROBE_ENV_TOKEN=... PYTHONPATH={src} {python} -m navprobe_envkit.habitat \\",
+        f"      --config {config} --split {split} --data-root DATA_ROOT --gpu 0   (-1: CPU)",
+        "",
+        "It prints the address to give `navprobe run/eval --env` (same NAVPROBE_ENV_TOKEN).",
+        "Without Matterport3D/HM3D: `navprobe sim export-habitat --out DATA_ROOT ...` makes a",
+        "data root of built-in houses. See docs/habitat.md.",
+    ]
+    if not venv.exists():
+        lines.append("This checkout has no Habitat venv (`make habitat-venv` builds one from the "
+                     "habitat-sim wheel, where there is one).")  # fmt: skip
+    return "\n".join(lines)
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
