@@ -121,3 +121,20 @@ def test_serve_env_habitat_says_how_to_start_the_habitat_server():
     assert res.returncode == 2, res.stderr
     assert "-m navprobe_envkit.habitat --config objectnav" in res.stdout
     assert "--check-install" in res.stdout and "docs/habitat.md" in res.stdout
+
+
+def test_export_habitat_writes_a_data_root_the_habitat_configs_read(tmp_path):
+    root = tmp_path / "root"
+    for kind in ("vln", "rxr", "objectnav"):
+        res = navprobe("sim", "export-habitat", "--kind", kind, "--count", "2", "--out", str(root))
+        assert res.returncode == 0, res.stderr
+    assert "--config objectnav --split val --data-root" in " ".join(res.stdout.split())
+    data = root / "data"
+    assert (data / "datasets/R2R_VLNCE_v1-3_preprocessed/val/val_gt.json.gz").is_file()
+    assert (data / "datasets/RxR_VLNCE_v0/val/val_guide_gt.json.gz").is_file()
+    assert list((data / "datasets/objectnav/hm3d/v2/val/content").glob("house_s*.json.gz"))
+    houses = sorted(p.name for p in (data / "scene_datasets/builtin").iterdir())
+    assert houses and all((data / "scene_datasets/builtin" / h / f"{h}.glb").is_file()
+                          for h in houses)  # fmt: skip
+    bad = navprobe("sim", "export-habitat", "--kind", "mp3d", "--count", "1", "--out", str(root))
+    assert bad.returncode != 0 and "--kind must be one of vln, rxr, objectnav" in bad.stderr

@@ -1,7 +1,7 @@
 """The Habitat server played for real against habitat-sim 0.3.3 and habitat-lab 0.3.3 on
 the CPU (`--gpu -1`), on built-in houses exported as a Habitat data root
 (`navprobe sim export-habitat`); skipped, with the reason, where the habitat-sim wheel
-is not. Not covered here: a GPU, Matterport3D/HM3D scenes, RxR."""
+is not. Not covered here: a GPU, Matterport3D/HM3D scenes, RxR's other languages."""
 
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ def data_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("habitat_root")
     vln = list(iter_episodes("vln", 5, seed=7, two_floor_share=1.0))
     habitat_export.export("vln", vln, root, "val")
+    habitat_export.export("rxr", vln[:1], root, "val")
     habitat_export.export("objectnav", list(iter_episodes("objectnav", 3, seed=2)), root, "val")
     return root
 
@@ -59,6 +60,23 @@ def objectnav(data_root, tmp_path_factory):
     yield address
     proc.terminate()
     proc.wait(30)
+
+
+def test_rxr_serves_its_guide_episodes(data_root, tmp_path):
+    episode = load_episodes(habitat_export.episode_file(data_root, "rxr", "val"))[0]
+    assert episode.language == "en-US"
+    proc, address = start_server(tmp_path / "server.log", "--config", "rxr", "--split", "val",
+                                 "--data-root", str(data_root))  # fmt: skip
+    try:
+        with _remote(address) as env:
+            env.reset(episode)
+            env.move_to(episode.goal_position, 300)
+            env.stop()
+            metrics = env.metrics()
+    finally:
+        proc.terminate()
+        proc.wait(30)
+    assert metrics["success"] == 1.0 and metrics["ndtw"] > 0.5, metrics
 
 
 def _remote(address: str, max_actions: int = 500) -> RemoteEnv:

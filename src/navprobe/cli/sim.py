@@ -49,7 +49,7 @@ def episodes(
 
 @app.command("export-habitat")
 def export_habitat(
-    kind: str = typer.Option(..., help="vln or objectnav"),
+    kind: str = typer.Option(..., help="vln (R2R-CE files), rxr (RxR-CE files) or objectnav"),
     count: int = typer.Option(..., help="number of episodes"),
     seed: int = typer.Option(DEFAULT_SEED, help="seed of the houses and episodes"),
     out: Path = typer.Option(..., help="Habitat data root: OUT/data/{scene_datasets,datasets}"),
@@ -60,27 +60,29 @@ def export_habitat(
     """Export episodes and their houses as a Habitat data root for the Habitat server.
 
     Houses become glTF scenes under OUT/data/scene_datasets/builtin, episodes VLN-CE R2R
-    or HM3D ObjectNav v2 files where habitat-lab's benchmark configs look for them; serve
-    them with `python -m navprobe_envkit.habitat --config r2r|objectnav --split SPLIT
-    --data-root OUT`. VLN and ObjectNav can share one root.
+    or RxR (English) or HM3D ObjectNav v2 files where habitat-lab's benchmark configs
+    look for them; serve them with `python -m navprobe_envkit.habitat --config
+    r2r|rxr|objectnav --split SPLIT --data-root OUT`. The kinds can share one root.
     """
-    _check_episode_options(kind, count, seed, split)
     from navprobe.sim import habitat_export
     from navprobe.sim.episodes import iter_episodes
 
+    if kind not in habitat_export.KINDS:
+        raise fail(f"--kind must be one of {', '.join(habitat_export.KINDS)}, got {kind!r}")
+    _check_episode_options(habitat_export.episode_kind(kind), count, seed, split)
     folder = habitat_export.episode_folder(out, kind, split)
     with user_errors(), outputs.claimed(folder, outputs.EPISODES, force), _progress() as bar:
         task = bar.add_task(f"{kind} episodes", total=count)
         eps = []
-        for ep in iter_episodes(kind, count, seed, two_floor_share):
+        for ep in iter_episodes(habitat_export.episode_kind(kind), count, seed, two_floor_share):
             eps.append(ep)
             bar.advance(task)
         houses = bar.add_task("house scenes", total=len({e.scene_id for e in eps}))
         paths = habitat_export.export(kind, eps, out, split, lambda _: bar.advance(houses))
-    scenes = [p for p in paths if p.suffix == ".glb"]
+    scenes = [p for p in paths if p.name.endswith(".stage_config.json")]
     console.print(f"wrote {len(scenes)} house scenes under {out / habitat_export.SCENES_DIR}")
     for p in paths:
-        if p.suffix != ".glb" and not p.name.endswith(".stage_config.json"):
+        if p.suffix != ".glb" and not p.name.endswith((".stage_config.json", ".semantic.txt")):
             console.print(f"wrote {p}")
     config = habitat_export.SERVER_CONFIG[kind]
     console.print(f"serve it: python -m navprobe_envkit.habitat --config {config} "

@@ -8,6 +8,9 @@ The data root holds `data/` as habitat-lab's benchmark configs expect it (the pa
   under the scenes folder, as Matterport3D's `mp3d/<id>/<id>.glb` are;
 - VLN: `data/datasets/R2R_VLNCE_v1-3_preprocessed/<split>/<split>.json.gz` and
   `<split>_gt.json.gz` (VLN-CE R2R);
+- RxR: the same VLN episodes as RxR-CE guide files,
+  `data/datasets/RxR_VLNCE_v0/<split>/<split>_guide.json.gz` and `..._guide_gt.json.gz`,
+  every instruction `en-US` (the built-in instructions are English);
 - ObjectNav: `data/datasets/objectnav/hm3d/v2/<split>/<split>.json.gz` and its
   `content/<house>.json.gz` files (HM3D ObjectNav v2).
 
@@ -24,16 +27,35 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from navprobe.episodes.formats import EpisodeSpec
-from navprobe.episodes.writers import write_objectnav_dataset, write_vln_dataset
+from navprobe.episodes.writers import (
+    write_objectnav_dataset,
+    write_rxr_dataset,
+    write_vln_dataset,
+)
 from navprobe.sim.habitat_scene import write_scene
 from navprobe.sim.house import HouseSpec, generate_house
 
 SCENES_DIR = Path("data/scene_datasets")
 EPISODE_DIRS = {
     "vln": Path("data/datasets/R2R_VLNCE_v1-3_preprocessed"),
+    "rxr": Path("data/datasets/RxR_VLNCE_v0"),
     "objectnav": Path("data/datasets/objectnav/hm3d/v2"),
 }
-SERVER_CONFIG = {"vln": "r2r", "objectnav": "objectnav"}
+KINDS = tuple(EPISODE_DIRS)
+SERVER_CONFIG = {"vln": "r2r", "rxr": "rxr", "objectnav": "objectnav"}
+EPISODE_FILES = {"vln": "{split}.json.gz", "rxr": "{split}_guide.json.gz",
+                 "objectnav": "{split}.json.gz"}  # fmt: skip
+RXR_LANGUAGE = "en-US"
+
+
+def episode_kind(kind: str) -> str:
+    """The episodes `kind` is made of: RxR's are VLN episodes."""
+    return "vln" if kind == "rxr" else kind
+
+
+def episode_file(root: Path, kind: str, split: str) -> Path:
+    """The episode file of `kind` on `split` under the data root `root`."""
+    return episode_folder(root, kind, split) / EPISODE_FILES[kind].format(split=split)
 
 
 def as_exported(episode: EpisodeSpec) -> EpisodeSpec:
@@ -53,18 +75,23 @@ def export(
     split: str,
     on_house: Callable[[str], None] = lambda name: None,
 ) -> list[Path]:
-    """Write `episodes` of `kind` ("vln" | "objectnav") and their houses' scenes under the
-    data root `root`; `on_house` is called with each house's name once written. Returns
-    the files written."""
+    """Write `episodes` of `kind` ("vln" | "rxr" | "objectnav"; RxR takes VLN episodes)
+    and their houses' scenes under the data root `root`; `on_house` is called with each
+    house's name once written. Returns the files written."""
     eps = [as_exported(e) for e in episodes]
+    if kind == "rxr":
+        eps = [dataclasses.replace(e, language=RXR_LANGUAGE) for e in eps]
     written: list[Path] = []
     for spec in _houses(eps):
         name = spec.scene_id.split("/")[1]
         house = generate_house(spec.seed, spec.floors)
         written += write_scene(house, root / SCENES_DIR / spec.scene_id, name)
         on_house(name)
+    folder = root / EPISODE_DIRS[kind]
+    if kind == "rxr":
+        return written + write_rxr_dataset(eps, folder, split, "guide")
     write = write_vln_dataset if kind == "vln" else write_objectnav_dataset
-    return written + write(eps, root / EPISODE_DIRS[kind], split)
+    return written + write(eps, folder, split)
 
 
 def _houses(eps: list[EpisodeSpec]) -> Iterator[HouseSpec]:
