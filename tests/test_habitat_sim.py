@@ -96,6 +96,9 @@ def test_observations_match_the_builtin_renderer(r2r, data_root):
     with _remote(r2r) as env:
         got = env.reset(episode)
         turned = env.turn(30.0)
+        assert env.turn(-30.0, observe=False) is None and env.actions_used == 2
+        back = env.observe()
+    assert back.pose.yaw == pytest.approx(got.pose.yaw, abs=1e-3)
     want = BuiltinEnv(camera=CameraConfig()).reset(episode)
     assert got.view.rgb.shape == want.view.rgb.shape == (540, 960, 3)
     assert np.allclose(got.pose.xyz, want.pose.xyz, atol=0.01)
