@@ -98,7 +98,10 @@ def test_observations_match_the_builtin_renderer(r2r, data_root):
         turned = env.turn(30.0)
         assert env.turn(-30.0, observe=False) is None and env.actions_used == 2
         back = env.observe()
+        steps = [_forward(env) for _ in range(12)]  # one heading after another, 30 deg apart
     assert back.pose.yaw == pytest.approx(got.pose.yaw, abs=1e-3)
+    moved = [s for s in steps if s is not None]
+    assert moved and all(s == pytest.approx(0.25, abs=0.01) for s in moved)
     want = BuiltinEnv(camera=CameraConfig()).reset(episode)
     assert got.view.rgb.shape == want.view.rgb.shape == (540, 960, 3)
     assert np.allclose(got.pose.xyz, want.pose.xyz, atol=0.01)
@@ -110,6 +113,20 @@ def test_observations_match_the_builtin_renderer(r2r, data_root):
     same_ids = (got.view.segmentation == want.view.segmentation).mean()
     assert same_ids > 0.97  # the semantic camera sees the built-in instance ids
     assert got.view.segment_names == want.view.segment_names
+
+
+def _forward(env) -> float | None:
+    """Turn 30 deg, then one action towards a point 1 m straight ahead (yaw 0 looks along
+    -z, positive yaw turns left): the distance moved when that action is a forward step
+    on the same heading, None when the way ahead is blocked (the follower turns)."""
+    pose = env.turn(30.0).pose
+    here = np.asarray(pose.xyz)
+    ahead = here + np.array([-np.sin(pose.yaw), 0.0, -np.cos(pose.yaw)])
+    step = env.move_to(tuple(ahead), 1)
+    end = step.path[-1]
+    if abs(end.yaw - pose.yaw) > 1e-3:
+        return None
+    return float(np.linalg.norm(np.asarray(end.xyz) - here))
 
 
 def test_an_oracle_down_the_stairs_succeeds_with_a_high_ndtw(r2r, data_root):
