@@ -172,3 +172,19 @@ def test_semantic_files_carry_every_instance_id_and_its_category(house, tmp_path
         and doc["accessors"][prims[0]["attributes"]["COLOR_0"]]["normalized"]
     )
     np.testing.assert_array_equal(colors[:, 2], ids & 255)  # the id's low byte, in blue
+
+
+def test_exported_objectnav_ids_are_habitat_labs_index_in_the_content_file(tmp_path):
+    from navprobe.episodes.formats import load_episodes
+    from navprobe.sim import habitat_export
+    from navprobe.sim.episodes import iter_episodes
+
+    made = list(iter_episodes("objectnav", 7, seed=11))
+    assert len({e.scene_id for e in made}) == 2  # two houses: ids restart in the second
+    habitat_export.export("objectnav", made, tmp_path, "val")
+    read = load_episodes(habitat_export.episode_file(tmp_path, "objectnav", "val"))
+    by_scene: dict[str, list[str]] = {}
+    for e in read:
+        by_scene.setdefault(e.scene_id, []).append(e.episode_id)
+    assert all(ids == [str(i) for i in range(len(ids))] for ids in by_scene.values())
+    assert [e.object_category for e in read] == [e.object_category for e in made]

@@ -63,6 +63,19 @@ def as_exported(episode: EpisodeSpec) -> EpisodeSpec:
     return dataclasses.replace(episode, scene_id=HouseSpec.parse(episode.scene_id).scene_file)
 
 
+def numbered_in_scene(episodes: list[EpisodeSpec]) -> list[EpisodeSpec]:
+    """ObjectNav episodes with each id its index among its scene's episodes, in order:
+    the index in the scene's content file, which is how habitat-lab numbers them (and
+    how the server finds them)."""
+    seen: dict[str, int] = {}
+    out = []
+    for e in episodes:
+        index = seen.get(e.scene_id, 0)
+        seen[e.scene_id] = index + 1
+        out.append(dataclasses.replace(e, episode_id=str(index)))
+    return out
+
+
 def episode_folder(root: Path, kind: str, split: str) -> Path:
     """Where the episodes of `kind` on `split` go under the data root `root`."""
     return root / EPISODE_DIRS[kind] / split
@@ -79,6 +92,8 @@ def export(
     and their houses' scenes under the data root `root`; `on_house` is called with each
     house's name once written. Returns the files written."""
     eps = [as_exported(e) for e in episodes]
+    if kind == "objectnav":
+        eps = numbered_in_scene(eps)
     if kind == "rxr":
         eps = [dataclasses.replace(e, language=RXR_LANGUAGE) for e in eps]
     written: list[Path] = []
