@@ -140,3 +140,18 @@ def test_eval_records_error_rows_stops_reports_and_retries_them(tmp_path, gone):
     assert res.returncode == 0, res.stderr
     last = {r["episode_key"]: r for r in _rows(out)}
     assert len(last) == 4 and {r["status"] for r in last.values()} == {"done"}
+
+
+@pytest.mark.slow
+def test_an_eval_whose_every_episode_ended_by_model_error_exits_1(tmp_path):
+    def nonsense(turn):
+        return {"nonsense": 1}  # never valid: every call fails after its attempts
+
+    out = tmp_path / "eval"
+    with ModelServer(roles={"landmark_categories": nonsense}) as server:
+        res = navprobe("eval", "--dataset", "builtin:vln:2", "--runs", "1", *SMALL,
+                       *_model(server.base_url), "--out", str(out))  # fmt: skip
+    assert res.returncode == 1, res.stderr
+    assert "every episode of this run ended by error" in " ".join(res.stderr.split())
+    rows = _rows(out)
+    assert len(rows) == 2 and {r["error_kind"] for r in rows} == {"model"}

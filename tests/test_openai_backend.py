@@ -228,11 +228,12 @@ def test_truncated_reply_is_retried_with_more_tokens(server):
     assert server.requests[1].body["messages"] == server.requests[0].body["messages"]
 
 
-def test_more_tokens_are_capped(server):
+def test_more_tokens_are_capped_and_a_reply_cut_at_the_cap_names_the_flag(server):
     server.script(*[reply("{", finish_reason="length")] * 3)
     result = ask(backend_for(server.base_url, max_tokens_cap=300))
-    assert not result.ok and kinds(result) == ["truncated"] * 3
-    assert [r.body["max_tokens"] for r in server.requests] == [256, 300, 300]
+    assert not result.ok and kinds(result) == ["truncated"] * 2  # no third, doomed attempt
+    assert [r.body["max_tokens"] for r in server.requests] == [256, 300]
+    assert "cut off at max_tokens=300" in result.error and "--max-tokens" in result.error
 
 
 def test_semantic_check_is_fed_back_within_the_budget(server):

@@ -184,6 +184,10 @@ def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures
     done = f"{len(outcome.written)} episodes run, {outcome.skipped} already done"
     console.print(f"{done}: {outcome.tally.text()}; tables: navprobe report {out}",
                   highlight=False)  # fmt: skip
+    failed = [r for r in outcome.written if r.get("status") != "done"]
+    if outcome.written and len(failed) == len(outcome.written) and not outcome.aborted:
+        raise fail(f"every episode of this run ended by error (last: {failed[-1]['error']}); "
+                   "fix that, then rerun the command with --retry-errors", 1)  # fmt: skip
     if outcome.aborted and outcome.abort_kind != "model_connection":
         raise fail(f"stopped: {outcome.aborted}", 1)
     if outcome.aborted:

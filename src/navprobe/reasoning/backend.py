@@ -4,7 +4,8 @@ A call has an attempt budget (3 by default) shared by transport errors, truncate
 unparsable, invalid, refused and check-refused replies. Transport errors (connection,
 timeout, HTTP 408/409/429/5xx) are retried after an exponential backoff with jitter, or
 after the server's `Retry-After` (capped). A truncated reply is retried with twice the
-completion-token limit (capped), and the raised limit is kept for the role. A reply that
+completion-token limit (capped), and the raised limit is kept for the role; one cut off
+at the cap is final, naming the role, the limit and how to raise it. A reply that
 fails parsing, validation or the caller's check is answered with the precise problem and
 retried. Every other HTTP 400 (a context length exceeded, a bad parameter) is final and
 carries the server's own message.
@@ -334,6 +335,8 @@ class _Call(Generic[T]):
         if completion.finish_reason == "length":
             sent = self.max_tokens
             cap = max(sent, self.backend.config.max_tokens_cap)
+            if sent >= cap:  # no more to give: another attempt would be cut off again
+                return _Failure("truncated", cut_at_cap(sent), final=True)
             self.max_tokens = min(cap, 2 * sent)
             self.backend._keep_max_tokens(self.role, self.max_tokens)
             note = f"reply cut at max_tokens={sent}; next attempt max_tokens={self.max_tokens}"
@@ -360,6 +363,14 @@ class _Call(Generic[T]):
 
     def _error(self, message: str) -> CallResult[T]:
         return CallResult(None, f"{self.role}: {message}", tuple(self.records))
+
+
+def cut_at_cap(limit: int) -> str:
+    """What to do about a reply cut off at the highest completion-token limit (the call's
+    error names the role before it)."""
+    return (f"the reply was cut off at max_tokens={limit}, the highest limit "
+            "(max_tokens_cap): raise it with --max-tokens N (every role) or the role's "
+            "max_tokens and max_tokens_cap in --model-config")  # fmt: skip
 
 
 def _filled(
