@@ -115,3 +115,24 @@ def test_model_flags_for_an_offline_reasoner_are_an_error():
 def test_an_unknown_preset_names_the_known_ones():
     with pytest.raises(ValueError, match="neither a file nor a preset \\(paper\\)"):
         backend_config("papers", NONE)
+
+
+def test_a_model_alone_gets_the_papers_limits_and_the_efforts_its_family_takes():
+    gpt5 = backend_config(None, ModelOverrides(model="gpt-5")).roles
+    assert (gpt5["executive"].max_tokens, gpt5["executive"].timeout_s) == (8192, 120.0)
+    assert gpt5["executive"].reasoning_effort == "high"  # the paper's xhigh: gpt-5 tops at high
+    assert (gpt5["landmark_categories"].max_tokens, gpt5["grounder"].max_tokens) == (1024, 4096)
+    assert gpt5["grounder"].reasoning_effort == "medium"
+    assert (
+        backend_config(None, ModelOverrides(model="gpt-5.5")).roles["executive"].reasoning_effort
+        == "xhigh"
+    )
+    for chat_or_open in ("gpt-4o", "qwen2.5-vl-72b-instruct"):
+        roles = backend_config(None, ModelOverrides(model=chat_or_open)).roles
+        assert {r.reasoning_effort for r in roles.values()} == {None}
+        assert roles["skill_policy"].max_tokens == 8192
+    flags = ModelOverrides(model="gpt-5", max_tokens=500, reasoning_effort="low", timeout_s=9)
+    roles = backend_config(None, flags).roles
+    assert {(r.max_tokens, r.reasoning_effort, r.timeout_s) for r in roles.values()} == {
+        (500, "low", 9)
+    }

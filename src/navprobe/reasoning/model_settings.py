@@ -12,7 +12,11 @@ every role, and `roles` with what differs per role (`RoleConfig` fields)::
     roles:
       executive: {reasoning_effort: xhigh, max_tokens: 8192}
 
-`--model-config paper` names the preset `models/paper.yaml` (the paper's run). Flags
+`--model-config paper` names the preset `models/paper.yaml` (the paper's run). Without a
+file, `--model M` alone gives every role the paper's completion-token limit and time-out
+for that role, and the paper's reasoning effort where M's family takes one (the nearest
+it offers: xhigh becomes high for gpt-5, any effort high for gpt-5-pro; none for chat
+models and for models outside OpenAI's families). Flags
 given on the command line override the file: `--model`, `--reasoning-effort`,
 `--max-tokens`, `--timeout` and `--image-detail` for every role, the endpoint flags for
 the endpoint. Every role ends up with a model, or the settings are refused; settings a
@@ -28,6 +32,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from navprobe.reasoning.config import BackendConfig, RoleConfig
+from navprobe.reasoning.model_families import family_of
 from navprobe.reasoning.roles import ROLES
 
 PRESETS = Path(__file__).parent / "models"
@@ -75,6 +80,8 @@ def backend_config(
     raw = _read(resolve_model_file(model_file)) if model_file is not None else {}
     defaults = raw.pop("defaults", None) or {}
     per_role = raw.pop("roles", None) or {}
+    if model_file is None and overrides.model:
+        per_role = paper_limits(overrides.model, roles)
     unknown = sorted(set(per_role) - set(roles))
     if unknown:
         raise ValueError(f"{where}: unknown roles {unknown}; known: {', '.join(roles)}")
@@ -86,6 +93,33 @@ def backend_config(
         return BackendConfig(roles=configs, **endpoint)
     except ValidationError as err:
         raise ValueError(f"{where}: {_first_error(err)}") from None
+
+
+def paper_limits(model: str, roles: tuple[str, ...] = ROLES) -> dict[str, dict[str, Any]]:
+    """Per role: the paper preset's completion-token limit and time-out, and its
+    reasoning effort fitted to `model`'s family (see the module notes)."""
+    paper = _read(resolve_model_file("paper"))
+    defaults, per_role = paper.get("defaults") or {}, paper.get("roles") or {}
+    out = {}
+    for name in roles:
+        fields = {**defaults, **(per_role.get(name) or {})}
+        kept = {k: fields[k] for k in ("max_tokens", "timeout_s") if k in fields}
+        effort = _fitted_effort(model, fields.get("reasoning_effort"))
+        out[name] = {**kept, **({"reasoning_effort": effort} if effort else {})}
+    return out
+
+
+def _fitted_effort(model: str, effort: str | None) -> str | None:
+    """`effort` if `model`'s family offers it, else the nearest it offers (None for a
+    family without efforts, or outside OpenAI's)."""
+    family = family_of(model)
+    if effort is None or family.open or not family.efforts:
+        return None
+    if effort in family.efforts:
+        return effort
+    order = ("none", "minimal", "low", "medium", "high", "xhigh")
+    rank = order.index(effort) if effort in order else len(order)
+    return min(family.efforts, key=lambda e: abs(order.index(e) - rank))
 
 
 def _role(where: str, name: str, fields: dict[str, Any]) -> RoleConfig:
