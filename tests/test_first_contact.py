@@ -114,3 +114,33 @@ REPLIES = [roles.InitialAgendaReply, roles.LandmarkCategoriesReply, roles.PlaceM
 @pytest.mark.parametrize("reply", REPLIES, ids=lambda r: r.__name__)
 def test_every_roles_schema_passes_the_strict_rules(reply):
     assert strict_violations(strict_schema(reply)) == []
+
+
+FINE_TUNED_REFUSE = {"minLength", "maxLength", "pattern", "format", "minimum", "maximum",
+                     "exclusiveMinimum", "exclusiveMaximum", "multipleOf", "minItems",
+                     "maxItems"}  # fmt: skip
+
+
+def _keywords(node) -> set[str]:
+    """Every schema keyword used in `node`, at any depth (property and definition names
+    are not keywords)."""
+    if isinstance(node, list):
+        return set().union(*(_keywords(v) for v in node))
+    if not isinstance(node, dict):
+        return set()
+    found = set(node)
+    for key, value in node.items():
+        named = key in ("properties", "$defs") and isinstance(value, dict)
+        for child in value.values() if named else [value]:
+            found |= _keywords(child)
+    return found
+
+
+@pytest.mark.parametrize("reply", REPLIES, ids=lambda r: r.__name__)
+def test_no_schema_carries_a_keyword_fine_tuned_models_refuse(reply):
+    """OpenAI's structured-outputs guide: fine-tuned models do not support minLength,
+    maxLength, pattern, format, minimum, maximum, minItems, maxItems (nor the other
+    type-specific bounds); the pydantic model still validates every reply."""
+    keywords = _keywords(strict_schema(reply))
+    assert not keywords & FINE_TUNED_REFUSE
+    assert "type" in keywords and "required" in keywords  # the walk sees the schema

@@ -21,7 +21,10 @@ Check = Callable[[T], str | None]
 _SCHEMA_MAPS = ("properties", "$defs")
 _SCHEMA_LISTS = ("anyOf", "oneOf", "allOf", "prefixItems")
 _MAX_ERRORS = 8
-_LEFT_OUT = ("default", "minLength", "maxLength")
+# Keywords left out of every schema sent: OpenAI's fine-tuned models refuse the
+# type-specific ones, other providers refuse the length ones, Azure refuses `default`.
+_LEFT_OUT = ("default", "minLength", "maxLength", "pattern", "format", "minimum", "maximum",
+             "exclusiveMinimum", "exclusiveMaximum", "multipleOf", "minItems", "maxItems")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -38,9 +41,12 @@ def strict_schema(model: type[BaseModel]) -> dict[str, Any]:
     Every object is closed (`additionalProperties: false`) and lists all its properties
     as required; a `$ref` with sibling keys is inlined; discriminated unions (`oneOf` +
     `discriminator`) become plain `anyOf`. Keywords some providers refuse are left out:
-    `minLength` and `maxLength` (other OpenAI-compatible providers and OpenAI's
+    the type-specific ones (`pattern`, `format`, `minimum`, `maximum`, the exclusive
+    bounds, `multipleOf`, `minItems`, `maxItems`: OpenAI's fine-tuned models refuse
+    them), `minLength` and `maxLength` (other OpenAI-compatible providers, and OpenAI's
     fine-tuned models) and every `default` (Azure). Replies are still validated against
-    the pydantic model, so those constraints still hold.
+    the pydantic model, so those constraints still hold (a reply breaking one is sent
+    back with the problem, as any invalid reply).
     """
     root = model.model_json_schema()
     return _strict(root, root)
