@@ -208,8 +208,10 @@ class _Call(Generic[T]):
             spent += outcome.kind not in DISCOVERIES
             self.convo = [*self.convo, *outcome.repair]
         last = self.records[-1]
+        hint = ("; raise --max-tokens (every role) or the role's max_tokens in "
+                "--model-config" if last.error_kind == "truncated" else "")  # fmt: skip
         return self._error(
-            f"no valid reply in {budget} attempts; last {last.error_kind}: {last.error}"
+            f"no valid reply in {budget} attempts; last {last.error_kind}: {last.error}{hint}"
         )
 
     def _attempt(self, attempt: int, last: bool) -> T | _Failure:

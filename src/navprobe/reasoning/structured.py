@@ -23,8 +23,20 @@ _SCHEMA_LISTS = ("anyOf", "oneOf", "allOf", "prefixItems")
 _MAX_ERRORS = 8
 # Keywords left out of every schema sent: OpenAI's fine-tuned models refuse the
 # type-specific ones, other providers refuse the length ones, Azure refuses `default`.
-_LEFT_OUT = ("default", "minLength", "maxLength", "pattern", "format", "minimum", "maximum",
-             "exclusiveMinimum", "exclusiveMaximum", "multipleOf", "minItems", "maxItems")  # fmt: skip
+_LEFT_OUT = (
+    "default",
+    "minLength",
+    "maxLength",
+    "pattern",
+    "format",
+    "minimum",
+    "maximum",
+    "exclusiveMinimum",
+    "exclusiveMaximum",
+    "multipleOf",
+    "minItems",
+    "maxItems",
+)
 
 
 @dataclass(frozen=True)
