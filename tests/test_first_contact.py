@@ -144,3 +144,22 @@ def test_no_schema_carries_a_keyword_fine_tuned_models_refuse(reply):
     keywords = _keywords(strict_schema(reply))
     assert not keywords & FINE_TUNED_REFUSE
     assert "type" in keywords and "required" in keywords  # the walk sees the schema
+
+
+def test_a_model_alone_sends_the_papers_limits_per_role_and_fits_in_one_attempt(tmp_path, episode):
+    # The emulated gpt-5 reasons 800 tokens at medium effort and 2000 at high: the
+    # executive and skill policy (the paper's xhigh, high on gpt-5) would not fit in
+    # 1024; with the paper's limits every role fits at once.
+    with ChatEmulation("openai-reasoning", model="gpt-5") as api:
+        metrics, _ = _play(api, tmp_path, episode, model="gpt-5")
+    assert metrics["ended_by"] != "error", metrics["error"]
+    sent = {(s.role, s.token_value) for s in api.served}
+    assert ("ExecutiveReply", 8192) in sent and ("GrounderReply", 4096) in sent
+    assert not [s for s in api.served if s.finish_reason == "length"]
+    assert ("ExecutiveReply", "high") in {(s.role, s.reasoning_effort) for s in api.served}
+
+
+def test_a_role_still_cut_off_at_the_cap_names_the_flag(tmp_path, episode):
+    with ChatEmulation("openai-reasoning", model="gpt-5", reasoning_tokens=5000) as api:
+        metrics, _ = _play(api, tmp_path, episode, model="gpt-5", max_tokens=1000)
+    assert metrics["ended_by"] == "error" and "--max-tokens" in metrics["error"]
