@@ -9,6 +9,7 @@ one role's replies where a branch must be forced."""
 
 from __future__ import annotations
 
+import itertools
 import re
 
 import pytest
@@ -312,3 +313,21 @@ def test_a_label_outside_the_view_named_is_refused_and_corrected(tmp_path):
     assert step["grounding"] == [{"attempt": 1, "label": label, "view": views[0],
                                   "reason": "the doorway"}]  # fmt: skip
     assert step["action"]["outcome"]["label"] == label and metrics["error"] is None
+
+
+def test_every_image_follows_the_caption_that_names_it(tmp_path):
+    with ModelServer() as server:
+        _play(server, tmp_path, kind="vln", seed=4)
+    parts = [t for t in server.turns if isinstance(t.body["messages"][1]["content"], list)]
+    with_images = [t for t in parts if _images(t)]
+    assert {t.role for t in with_images} >= {"place_memory", "executive", "skill_policy",
+                                             "grounder"}  # fmt: skip
+    for t in with_images:
+        content = t.body["messages"][1]["content"]
+        k = 0
+        for before, part in itertools.pairwise(content):
+            if part.get("type") == "image_url":
+                k += 1
+                assert before.get("type") == "text", t.role
+                assert re.fullmatch(rf"image {k}: .+", before["text"]), (t.role, before)
+        assert k == len(_images(t)) and f"{k} images follow this text" in t.text

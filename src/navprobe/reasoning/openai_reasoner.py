@@ -1,8 +1,10 @@
 """The `Reasoner` on an OpenAI-compatible vision model: prompt files plus contexts.
 
 Each role renders its prompt file (`prompts.py`) with fields from the typed context,
-sends one system and one user message (the user text, then the images in the order
-its "Images" list captions them), and returns the backend's `CallResult`. Images:
+sends one system and one user message (the user text, then each image directly after
+a text part with its caption, "image k: ...", in the order its "Images" list names
+them, as the authors place each image after the caption that names it), and returns
+the backend's `CallResult`. Images:
 place_memory the 4 views; executive the previous round's evidence (or the full_graph
 preload) first, so the numbering of the evidence listing holds, then the 4 current
 views and, once something was inspected, the workspace's cumulative BEV; skill_policy
@@ -162,13 +164,12 @@ class OpenAIReasoner:
         images: Captioned | None = None,
         check: Check[T] | None = None,
     ) -> CallResult[T]:
-        """Render `role`'s prompt (with an "images" caption list when images are given)
-        and call the backend."""
+        """Render `role`'s prompt (with the "images" entry when images are given) and call
+        the backend with each image after its caption."""
         if images is not None:
             fields = {**fields, "images": _captions(images)}
         system, user = load_prompt(role).render(**fields)
-        pictures = [image for _, image in images or ()]
-        messages = [Message.system(system), Message.user(user, *pictures)]
+        messages = [Message.system(system), Message.user(user, *_captioned_parts(images or ()))]
         return self.backend.call(role, messages, schema, check=check)
 
 
@@ -186,8 +187,23 @@ def _own_size(evidence: np.ndarray) -> Image:
 
 
 def _captions(images: Captioned) -> str:
-    lines = [f"image {i}: {caption}" for i, (caption, _) in enumerate(images, start=1)]
-    return "\n".join(lines) or "none"
+    """The prompt's "Images" entry: how many follow; each caption goes with its image."""
+    if not images:
+        return "none"
+    return (f"{len(images)} images follow this text, each directly after its caption line "
+            f"(image 1 to image {len(images)})")  # fmt: skip
+
+
+def _caption_lines(images: Captioned) -> list[str]:
+    return [f"image {i}: {caption}" for i, (caption, _) in enumerate(images, start=1)]
+
+
+def _captioned_parts(images: Captioned) -> list:
+    """Each image preceded by its caption line: text, image, text, image..."""
+    parts: list = []
+    for line, (_, image) in zip(_caption_lines(images), images, strict=True):
+        parts += [line, image]
+    return parts
 
 
 def _views(node_id: str, views: Sequence[np.ndarray], prefix: str = "") -> Captioned:
