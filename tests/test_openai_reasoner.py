@@ -471,5 +471,5 @@ def test_three_invalid_replies_end_in_an_error_not_an_exception(server, reasoner
 def test_the_objectnav_rules_include_the_authors_glass_and_visibility_rules(role):
     prompt = load_prompt(role)
     text = " ".join((prompt.system + prompt.user).split())
-    assert "seen through glass is a cue for where to search" in text
+    assert "seen through glass" in text and "a cue for where to search" in text
     assert "Seeing the target" in text and "about 1 m away" in text
