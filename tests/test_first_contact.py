@@ -25,7 +25,7 @@ from navprobe.reasoning.openai_reasoner import OpenAIReasoner
 from navprobe.reasoning.preflight import check_endpoint
 from navprobe.reasoning.structured import strict_schema
 from navprobe.sim.episodes import iter_episodes
-from strict_schema_rules import strict_violations
+from strict_schema_rules import CONSTRAINTS, strict_violations
 
 CAM = CameraConfig(width=320, height=180)
 KEY = "test-key"
@@ -116,9 +116,7 @@ def test_every_roles_schema_passes_the_strict_rules(reply):
     assert strict_violations(strict_schema(reply)) == []
 
 
-FINE_TUNED_REFUSE = {"minLength", "maxLength", "pattern", "format", "minimum", "maximum",
-                     "exclusiveMinimum", "exclusiveMaximum", "multipleOf", "minItems",
-                     "maxItems"}  # fmt: skip
+FINE_TUNED_REFUSE = CONSTRAINTS | {"minLength", "maxLength"}
 
 
 def _keywords(node) -> set[str]:

@@ -194,15 +194,11 @@ def _captions(images: Captioned) -> str:
             f"(image 1 to image {len(images)})")  # fmt: skip
 
 
-def _caption_lines(images: Captioned) -> list[str]:
-    return [f"image {i}: {caption}" for i, (caption, _) in enumerate(images, start=1)]
-
-
 def _captioned_parts(images: Captioned) -> list:
     """Each image preceded by its caption line: text, image, text, image..."""
     parts: list = []
-    for line, (_, image) in zip(_caption_lines(images), images, strict=True):
-        parts += [line, image]
+    for i, (caption, image) in enumerate(images, start=1):
+        parts += [f"image {i}: {caption}", image]
     return parts
 
 

@@ -98,10 +98,9 @@ def export(
         eps = [dataclasses.replace(e, language=RXR_LANGUAGE) for e in eps]
     written: list[Path] = []
     for spec in _houses(eps):
-        name = spec.scene_id.split("/")[1]
         house = generate_house(spec.seed, spec.floors)
-        written += write_scene(house, root / SCENES_DIR / spec.scene_id, name)
-        on_house(name)
+        written += write_scene(house, root / SCENES_DIR / spec.scene_id, spec.name)
+        on_house(spec.name)
     folder = root / EPISODE_DIRS[kind]
     if kind == "rxr":
         return written + write_rxr_dataset(eps, folder, split, "guide")

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -103,8 +104,10 @@ def pattern_factor(p: Pattern, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return grout * tone * stripe * grain
 
 
+@cache
 def pattern_texture(p: Pattern) -> np.ndarray:
-    """The baked texture of `p` (H, W, 3) uint8, row 0 at v = 0 (glTF's first row)."""
+    """The baked texture of `p` (H, W, 3) uint8, row 0 at v = 0 (glTF's first row); baked
+    once per process, as every house shares it (do not modify the array)."""
     w = max(4, round(p.tile[0] / TEXEL_M))
     h = max(4, round(p.tile[1] / TEXEL_M))
     u = (np.arange(w) + 0.5) * (p.tile[0] / w)

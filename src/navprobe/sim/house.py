@@ -64,15 +64,18 @@ class HouseSpec:
     floors: int
 
     @property
+    def name(self) -> str:
+        return f"house_s{self.seed}_f{self.floors}"
+
+    @property
     def scene_id(self) -> str:
-        return f"builtin/house_s{self.seed}_f{self.floors}"
+        return f"builtin/{self.name}"
 
     @property
     def scene_file(self) -> str:
         """The house's exported Habitat scene, relative to a data root's scenes folder
         (`data/scene_datasets`), as Matterport3D's `mp3d/<id>/<id>.glb`."""
-        name = self.scene_id.split("/")[1]
-        return f"{self.scene_id}/{name}.glb"
+        return f"{self.scene_id}/{self.name}.glb"
 
     @staticmethod
     def parse(scene_id: str) -> HouseSpec:

@@ -93,8 +93,8 @@ def check_cpu_egl(drivers: Sequence[str] = MESA_DRIVERS) -> Check:
     """Mesa's EGL and its llvmpipe driver (swrast_dri.so), which habitat-sim renders
     through with gpu_device_id -1."""
     egl, mesa = ctypes.util.find_library("EGL"), ctypes.util.find_library("EGL_mesa")
-    swrast = next((p for d in drivers for p in [os.path.join(d, "swrast_dri.so")]
-                   if os.path.isfile(p)), None)  # fmt: skip
+    candidates = [os.path.join(d, "swrast_dri.so") for d in drivers]
+    swrast = next((p for p in candidates if os.path.isfile(p)), None)
     if egl and mesa and swrast:
         return Check("EGL (CPU)", True, f"{egl}, {mesa}, {swrast}: rendering on the CPU")
     lacking = [name for name, found in (("libEGL", egl), ("Mesa's libEGL_mesa", mesa),
