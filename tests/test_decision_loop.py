@@ -82,8 +82,8 @@ def test_the_terminal_check_judges_the_views_taken_after_the_approach(tmp_path):
 def test_no_waypoint_fits_goes_back_to_the_executive_and_the_policy_chooses_again(tmp_path):
     refused = []
 
-    def none_fits_once(ctx):  # both attempts of the first grounding
-        if len(refused) == 2:
+    def none_fits_once(ctx):  # the first grounding only
+        if refused:
             return None
         refused.append(ctx.action)
         return GrounderReply(

@@ -157,19 +157,20 @@ def _none_fits(up_to: int):
     return script
 
 
-def test_no_candidate_fits_goes_to_the_executive_and_the_policy_chooses_again(tmp_path):
-    with ModelServer(stop_at=99, roles={"grounder": _none_fits(2)}) as server:
+def test_no_candidate_fits_goes_to_the_executive_at_once_and_the_policy_chooses_again(tmp_path):
+    with ModelServer(stop_at=99, roles={"grounder": _none_fits(1)}) as server:
         metrics, steps = _play(server, tmp_path, max_decisions=1)
-    feedback = "no waypoint fits: no doorway lies on the left (grounder call 2)"
+    feedback = "no waypoint fits: no doorway lies on the left (grounder call 1)"
     order = [t.role for t in server.turns if t.role in ("executive", "skill_policy", "grounder")]
-    assert order == ["executive", "skill_policy", "grounder", "grounder", "executive",
-                     "skill_policy", "grounder"]  # fmt: skip
+    assert order == ["executive", "skill_policy", "grounder", "executive", "skill_policy",
+                     "grounder"]  # fmt: skip
     reassess, again = server.of("executive")[1], server.of("skill_policy")[1]
     assert feedback in _working_memory(reassess) and feedback in _working_memory(again)
     assert feedback not in server.of("executive")[0].text
-    assert "previous failure: no waypoint fits" in server.of("grounder")[1].text
+    assert feedback in _working_memory(server.of("grounder")[1])
     step = steps[0]
     assert step["preparations"] == 1 and len(step["skills"]) == 2
+    assert step["grounding"][0] == {"failure": feedback}
     assert "label" in step["action"]["outcome"] and metrics["ended_by"] != "grounding failure"
 
 
@@ -177,9 +178,9 @@ def test_two_failed_preparations_end_the_episode_with_both_feedbacks(tmp_path):
     with ModelServer(stop_at=99, roles={"grounder": _none_fits(99)}) as server:
         metrics, steps = _play(server, tmp_path, max_decisions=3)
     assert metrics["ended_by"] == "grounding failure" and metrics["decisions"] == 1
-    assert "(grounder call 2)" in metrics["error"] and "(grounder call 4)" in metrics["error"]
-    assert len(server.of("grounder")) == 4 and len(server.of("skill_policy")) == 2
-    assert "(grounder call 2)" in _working_memory(server.of("executive")[1])
+    assert "(grounder call 1)" in metrics["error"] and "(grounder call 2)" in metrics["error"]
+    assert len(server.of("grounder")) == 2 and len(server.of("skill_policy")) == 2
+    assert "(grounder call 1)" in _working_memory(server.of("executive")[1])
     assert steps[0]["preparations"] == 2 and "label" not in steps[0]["action"]["outcome"]
 
 
@@ -310,7 +311,7 @@ def test_a_label_outside_the_view_named_is_refused_and_corrected(tmp_path):
     step = steps[0]
     calls = [c for c in step["model_calls"] if c["role"] == "grounder"]
     assert [(c["attempt"], c["error_kind"]) for c in calls] == [(1, "check"), (2, None)]
-    assert step["grounding"] == [{"attempt": 1, "label": label, "view": views[0],
+    assert step["grounding"] == [{"label": label, "view": views[0],
                                   "reason": "the doorway"}]  # fmt: skip
     assert step["action"]["outcome"]["label"] == label and metrics["error"] is None
 

@@ -36,6 +36,7 @@ from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore
 from navprobe.memory.retrieval import Retriever, Workspace
 from navprobe.memory.task_state import TaskState
+from navprobe.memory.working_memory import WorkingMemory
 from navprobe.perception.detector import SensorDetector
 from navprobe.perception.panorama import capture_panorama
 from navprobe.reasoning.backend import OpenAIBackend
@@ -402,8 +403,9 @@ def test_grounder_lists_candidates_per_view_and_parses_a_label_or_none(server, r
     views = draw_views(scene.views, scene.candidates)
     bev, twin = draw_bev_twin(scene.occupancy, scene.candidates)
     action = GoToWaypoint(**GO)
-    ctx = GroundContext(action, scene.candidates, views, bev, twin, scene.pose, 2,
-                        previous_failure="label 7 is behind a wall")  # fmt: skip
+    wm = WorkingMemory()
+    wm.add("grounding", "GoToWaypoint at n0: no waypoint fits: label 7 is behind a wall")
+    ctx = GroundContext(action, scene.candidates, views, bev, twin, scene.pose, wm)
     server.script(reply({"reason": "the door", "view": "front", "label": 1}),
                   reply({"reason": "x", "view": None, "label": None}))  # fmt: skip
     assert reasoner.grounder(ctx, check=lambda _r: None).reply == GrounderReply(

@@ -1,7 +1,7 @@
 """Act: consolidate (EKM), choose a skill, ground it on a labelled waypoint, execute it.
 
-GoToWaypoint and VerticalMove are grounded on FSS candidates (up to
-`grounding_attempts`) and executed with the environment's `move_to`; Stop moves close
+GoToWaypoint and VerticalMove are grounded on FSS candidates (one grounder call; "none
+fits" is feedback for the executive) and executed with the environment's `move_to`; Stop moves close
 to its objective (grounded on stop candidates) or stays. The decision loop
 (`agent/loop.py`) handles Backtrack (a switch of the planning viewpoint), grounding
 feedback and the terminal check.
@@ -151,29 +151,24 @@ def ground(mem: EpisodeMemory, place: Place, action, candidates: list[Candidate]
         step.data.setdefault("grounding", []).append({"error": "no candidates"})
         return Grounded(None, "no reachable waypoint is visible from this place")
     labels = {c.label: c for c in candidates}
-    failure = None
-    for attempt in range(1, cfg.grounding_attempts + 1):
-        ctx = GroundContext(action, candidates, labelled, bev.image, bev.twin,
-                            mem.occupancy.pose, attempt, failure, wm,
-                            place.node_id if stored else None)  # fmt: skip
+    ctx = GroundContext(action, candidates, labelled, bev.image, bev.twin, mem.occupancy.pose,
+                        wm, place.node_id if stored else None)  # fmt: skip
 
-        def check(reply: GrounderReply) -> str | None:
-            return label_problem(reply, labels)
+    def check(reply: GrounderReply) -> str | None:
+        return label_problem(reply, labels)
 
-        result = step.calls(reasoner.grounder(ctx, check))
-        entry = {"attempt": attempt}
-        if result.ok and result.reply.label is not None:
-            entry.update(
-                label=result.reply.label, view=result.reply.view, reason=result.reply.reason
-            )
-            step.data.setdefault("grounding", []).append(entry)
-            return Grounded(labels[result.reply.label])
-        failure = result.error or f"no waypoint fits: {result.reply.reason}"
-        entry["failure"] = failure
-        step.data.setdefault("grounding", []).append(entry)
-        if not result.ok:  # a failed call ends the episode; no second attempt
-            break
-    return Grounded(None, failure or "no waypoint fits")
+    result = step.calls(reasoner.grounder(ctx, check))
+    if result.ok and result.reply.label is not None:
+        r = result.reply
+        step.data.setdefault("grounding", []).append(
+            {"label": r.label, "view": r.view, "reason": r.reason}
+        )
+        return Grounded(labels[r.label])
+    # "none fits" goes back to the executive at once, as feedback (a failed call ends
+    # the episode: the decision loop sees the error)
+    failure = result.error or f"no waypoint fits: {result.reply.reason}"
+    step.data.setdefault("grounding", []).append({"failure": failure})
+    return Grounded(None, failure)
 
 
 def label_problem(reply: GrounderReply, labels: dict[int, Candidate]) -> str | None:

@@ -26,7 +26,6 @@ class AgentConfig(BaseModel):
     max_actions: int = Field(500, ge=1)
     r_max: int = Field(6, ge=0)  # retrieval rounds per decision
     max_evidence_images: int = Field(12, ge=1)  # images attached per retrieval round
-    grounding_attempts: int = Field(2, ge=1)
     max_preparations: int = Field(2, ge=1)  # skill choices per decision that fail to ground
     max_backtracks: int = Field(2, ge=0)  # planning-viewpoint switches per decision
     move_max_actions: int = Field(100, ge=1)

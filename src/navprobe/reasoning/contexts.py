@@ -202,6 +202,7 @@ class GroundContext:
 
     `pose` is the robot's real pose. `stored_at` names the planning viewpoint after a
     Backtrack switch: the views are that place's stored panorama, where the robot is not.
+    Earlier grounding feedback of the decision is in `working_memory`.
     """
 
     action: SkillAction
@@ -210,7 +211,5 @@ class GroundContext:
     bev: np.ndarray
     bev_twin: BevTwin  # what the BEV draws
     pose: Pose
-    attempt: int
-    previous_failure: str | None = None
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stored_at: str | None = None

@@ -144,8 +144,6 @@ class OpenAIReasoner:
         """The candidate label that fits the action, or none."""
         fields = {
             "action": ctx.action.model_dump_json(),
-            "attempt": str(ctx.attempt),
-            "previous_failure": ctx.previous_failure or "none",
             "place": _where(ctx.pose) + _stored_note(ctx.stored_at),
             "candidates": "\n".join(_candidate(c) for c in ctx.candidates) or "none",
             "working_memory": ctx.working_memory.text(),

@@ -104,7 +104,7 @@ class ScriptedReasoner:
     def _ground(self, ctx: GroundContext) -> GrounderReply:
         if isinstance(ctx.action, Stop) and ctx.action.approach.strip().lower() == "stay":
             return GrounderReply(reason="stay: no waypoint is needed", view=None, label=None)
-        relaxed = ctx.attempt > 1 or ctx.previous_failure is not None
+        relaxed = bool(ctx.working_memory.of("grounding"))  # an earlier one found none
         known = from_shown(bev=ctx.bev_twin)
         pick = choose(aim(ctx.action), ctx.candidates, ctx.pose, known, self.config, relaxed)
         chosen = next((c for c in ctx.candidates if c.label == pick.label), None)
