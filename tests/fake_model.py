@@ -84,7 +84,14 @@ def model_answer(body: dict, stop_at: int = 1) -> dict:
         if decision < stop_at:
             return {"action": {"type": "GoToWaypoint", "direction": "any", "subgoal_id": "sg1",
                                "reason": "explore"}}  # fmt: skip
-        return {"action": {"type": "Stop", "approach": "stay", "reason": "done"}}
+        return {
+            "action": {
+                "type": "Stop",
+                "approach": "stay",
+                "stop_objective": "the goal's stopping relation",
+                "reason": "done",
+            }
+        }
     if name == "GrounderReply":
         return _grounder(text)
     raise AssertionError(f"unexpected schema {name}")

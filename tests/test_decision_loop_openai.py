@@ -32,6 +32,7 @@ from navprobe.sim.episodes import iter_episodes
 
 CAM = CameraConfig(width=320, height=180)
 TERMINAL = "Terminal check: yes"
+STOPPING = "next to the tv monitor, facing it"
 
 
 @pytest.fixture(autouse=True)
@@ -62,6 +63,7 @@ def _stop_at(decision: int, approach: str = "the open floor in the front view"):
     def script(t: Turn):
         if t.decision == decision:
             return {"action": {"type": "Stop", "approach": approach,
+                               "stop_objective": STOPPING,
                                "reason": "the target is in the front view"}}  # fmt: skip
         return None
 
@@ -106,12 +108,15 @@ def test_a_stop_is_judged_at_the_next_decision_on_the_views_after_the_approach(t
     assert ground_distance(after["pose"]["position"], outcome["path"][-1][:3]) < 0.01
     assert set(check["obs_ids"]).isdisjoint(before["obs_ids"])
     assert check["frame_ids"] and set(check["frame_ids"]) <= set(outcome["frame_ids"])
-    assert check["objective"].startswith("the open floor in the front view")
+    assert check["objective"] == STOPPING
+    assert check["plan"] == ("Stop, approach 'the open floor in the front view': the target "
+                             "is in the front view")  # fmt: skip
 
     asked = [t for t in server.of("executive") if TERMINAL in t.text]
     assert asked and {t.decision for t in asked} == {2}  # not in the decision that stopped
     first = asked[0]
-    assert "the stop objective is 'the open floor in the front view" in first.text
+    assert (f"the stop objective is '{STOPPING}'; the preceding action's plan: "
+            f"{check['plan']}") in first.text  # fmt: skip
     assert "Retrieval allowed: yes" in first.text
     captions = _captions(first)
     assert captions[:4] == [f"current view {after['node']} {d}" for d in DIRECTIONS]
@@ -119,6 +124,27 @@ def test_a_stop_is_judged_at_the_next_decision_on_the_views_after_the_approach(t
     assert len(frames) == len(check["frame_ids"]) and len(_images(first)) == len(captions)
     assert check["terminal"] == "done" and after["action"]["type"] == "STOP"
     assert steps[-1] is after  # "done" ended the episode
+
+
+def test_a_failed_approach_is_a_failed_move_not_checked_as_an_arrival(tmp_path):
+    with ModelServer(stop_at=99, roles={"skill_policy": _stop_at(1)}) as server:
+        metrics, steps = _play(server, tmp_path, move_max_actions=1)
+    before, after = steps[1], steps[2]
+    outcome = before["action"]["outcome"]
+    assert before["action"]["type"] == "Stop" and not outcome["reached"]  # 1 action: short
+    assert outcome["terminal_check"] == "none: the approach failed"
+    assert "terminal_check" not in after and not any(
+        TERMINAL in t.text for t in server.of("executive")
+    )
+    said = [e["text"] for e in after["working_memory"] if e["kind"] == "previous_move"]
+    assert (
+        said
+        and said[0].startswith(
+            "the last move (Stop approaching 'the open floor in the front view') did not reach"
+        )
+        and said[0].endswith("the stop was not checked")
+    )
+    assert metrics["ended_by"] != "stop"
 
 
 def test_a_terminal_continue_brings_its_missing_constraints_to_the_skill_policy(tmp_path):

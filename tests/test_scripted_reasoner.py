@@ -366,7 +366,7 @@ def test_grounder_bearings_preference_tolerance_and_none(views):
     assert far.label is None and "landmark_0" in far.reason
     frontier = _ring(pose, {1: (0, 2.0), 2: (90, 4.0)}, "frontier") + _ring(pose, {3: (180, 4.5)})
     assert _ground(_go("frontier"), frontier, pose, w.graph).label == 2
-    stay = Stop(type="Stop", approach="stay", reason="here")
+    stay = Stop(type="Stop", approach="stay", stop_objective="in the kitchen", reason="here")
     assert _ground(stay, cands, pose, w.graph).label is None
 
 
@@ -776,8 +776,11 @@ def test_policy_stops_only_when_the_stop_step_is_last_and_confirmed(views):
     assert isinstance(go, GoToWaypoint) and "landmark_0" in go.direction
     run_rounds(w, node, state)
     assert _skill(w, node, state).action == Stop(
-        type="Stop", approach="stay", reason="landmark_0 (bed) is 1.1 m away"
-    )
+        type="Stop",
+        approach="stay",
+        stop_objective="Stop next to the bed",
+        reason="landmark_0 (bed) is 1.1 m away",
+    )  # the stopping relation is the instruction's last route step
 
 
 def test_policy_backtracks_when_stuck_and_when_no_candidate_fits(views):

@@ -1,8 +1,10 @@
 """One decision after arriving at a place (DECISION_LOOP.md section 1).
 
 1. A pending Stop is judged first: the terminal check runs on the fresh panorama at the
-   approach's endpoint, with the stop objective and the approach's frames, retrieval
-   allowed. "done" ends the episode with STOP; "continue" writes its missing
+   approach's endpoint, with the stop objective (the task's stopping relation the
+   policy stated), the Stop's plan and the approach's frames, retrieval allowed. An
+   approach that did not reach its waypoint is not checked: the next decision reports
+   it as a failed move. "done" ends the episode with STOP; "continue" writes its missing
    constraints to the working memory and the decision goes on.
 2. Executive rounds, then EKM.
 3. Skill choice. A Backtrack switches the planning viewpoint to a visited place's
@@ -95,8 +97,10 @@ class Decision:
             and (not last.reached or last.truncated)
         ):
             why = "the action budget ended it" if last.truncated else "it stopped short"
-            self.wm.add("previous_move", f"the last move did not reach its waypoint ({why}, "
-                                         f"{last.actions} actions)")  # fmt: skip
+            skill = self.mem.last_skill
+            unchecked = "; the stop was not checked" if skill.startswith("Stop") else ""
+            self.wm.add("previous_move", f"the last move ({skill}) did not reach its waypoint "
+                                         f"({why}, {last.actions} actions){unchecked}")  # fmt: skip
         vertical, self.mem.last_vertical = self.mem.last_vertical, None
         if vertical is not None:  # every stair move is reported, failed or not
             floor = self.mem.graph.nodes[self.place.node_id].floor
@@ -111,7 +115,8 @@ class Decision:
         check = self._executive(pending)
         node = self.mem.graph.nodes[self.place.node_id]
         self.step.data["terminal_check"] = {
-            "objective": pending.objective, "frame_ids": list(pending.frame_ids),
+            "objective": pending.objective, "plan": pending.plan,
+            "frame_ids": list(pending.frame_ids),
             "node": node.node_id, "obs_ids": list(node.obs_ids),
             "terminal": check.terminal if check else None,
             "missing_constraints": check.missing if check else [],
@@ -245,9 +250,10 @@ class Decision:
         return None
 
     def _stop(self, view: Place, action: Stop) -> str | None:
-        objective = f"{action.approach}: {action.reason}"
+        objective = action.stop_objective
+        plan = f"Stop, approach '{action.approach}': {action.reason}"
         if action.approach.strip().lower() == "stay":
-            self.mem.pending_stop = PendingStop(objective, stay_place=self.place)
+            self.mem.pending_stop = PendingStop(objective, plan, stay_place=self.place)
             self.step.action["outcome"] = {"approach": "stay", "terminal_check": "next decision"}
             return None
         cands, labelled, bev = stop_candidates(self.mem, view)
@@ -256,7 +262,10 @@ class Decision:
         if found.candidate is None:
             return found.feedback
         self._move(found.candidate)
-        self.mem.pending_stop = PendingStop.after(objective, self.mem.last_frame_ids)
+        if not self.mem.last_outcome.reached:  # a failed approach is a failed move
+            self.step.action["outcome"]["terminal_check"] = "none: the approach failed"
+            return None
+        self.mem.pending_stop = PendingStop.after(objective, plan, self.mem.last_frame_ids)
         self.step.action["outcome"]["terminal_check"] = "next decision"
         return None
 
@@ -264,6 +273,9 @@ class Decision:
         """Walk from the robot's real pose to a candidate (of the physical or a stored
         place); the move's edge starts at the physical place."""
         self.mem.last_node = self.place.node_id
+        action = self.step.action
+        approach = action["arguments"].get("approach")
+        self.mem.last_skill = action["type"] + (f" approaching '{approach}'" if approach else "")
         summary = execute_move(self.env, self.mem, cand.position, self.cfg)
         self.step.action["outcome"] = {"label": cand.label, "target": cand.position, **summary}
 

@@ -147,6 +147,7 @@ def _context(mem, place, views, twin: PlaceViews, decision, rnd, index: MemoryIn
         task_state=mem.task_state, index=index, index_text=text, workspace=workspace,
         evidence=evidence, can_retrieve=can, terminal_check=terminal is not None,
         working_memory=wm, stop_objective=terminal.objective if terminal else None,
+        stop_plan=terminal.plan if terminal else None,
         approach_frames=frames, inspected_bev=bev, inspected=drawn, preload=preload,
     )  # fmt: skip
 

@@ -23,21 +23,24 @@ APPROACH_FRAMES = 4  # movement frames of an approach shown to the terminal chec
 @dataclass(frozen=True)
 class PendingStop:
     """A Stop that the next decision's terminal check judges: the stop objective the
-    policy stated, up to `APPROACH_FRAMES` frames of the approach move (record ids,
-    spread over the move; none for "stay"), and for "stay" the place to reuse (no move,
-    so no new panorama)."""
+    policy stated (the task's stopping relation), the plan of the Stop action that
+    preceded (its approach and reason), up to `APPROACH_FRAMES` frames of the approach
+    move (record ids, spread over the move; none for "stay"), and for "stay" the place
+    to reuse (no move, so no new panorama). Only an approach that reached its waypoint
+    is checked; a failed one is reported as a failed move."""
 
     objective: str
+    plan: str = ""
     frame_ids: tuple[str, ...] = ()
     stay_place: Place | None = None
 
     @classmethod
-    def after(cls, objective: str, frame_ids: tuple[str, ...]) -> PendingStop:
+    def after(cls, objective: str, plan: str, frame_ids: tuple[str, ...]) -> PendingStop:
         n = len(frame_ids)
         if n <= APPROACH_FRAMES:
-            return cls(objective, frame_ids)
+            return cls(objective, plan, frame_ids)
         picks = sorted({round(i * (n - 1) / (APPROACH_FRAMES - 1)) for i in range(APPROACH_FRAMES)})
-        return cls(objective, tuple(frame_ids[i] for i in picks))
+        return cls(objective, plan, tuple(frame_ids[i] for i in picks))
 
 
 @dataclass
@@ -55,6 +58,7 @@ class EpisodeMemory:
     last_outcome: MoveOutcome | None = None
     last_frame_ids: tuple[str, ...] = ()  # the record ids of `last_outcome.frames`
     last_node: str | None = None
+    last_skill: str = ""  # the skill whose move `last_outcome` is, as the trace names it
     last_vertical: StairMove | None = None  # the VerticalMove made, judged at arrival
     pending_stop: PendingStop | None = None  # a Stop whose terminal check opens the next decision
     assessments: list[str] = field(default_factory=list)

@@ -118,8 +118,9 @@ class ExecutiveContext:
     previous round retrieved (its images are attached to this call only); `can_retrieve`
     says whether a new request is allowed (after step 0, rounds left, fields left).
     `terminal_check` marks the check that opens the decision after a Stop: the views
-    are the fresh panorama at the approach's endpoint, `stop_objective` is what the
-    policy said it stopped at, `approach_frames` the frames of the approach move.
+    are the fresh panorama at the approach's endpoint, `stop_objective` the stopping
+    relation the policy stated, `stop_plan` the preceding Stop action's plan (approach
+    and reason), `approach_frames` the frames of the approach move.
     `working_memory` is what happened earlier in this decision.
     """
 
@@ -142,6 +143,7 @@ class ExecutiveContext:
     terminal_check: bool = False
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stop_objective: str | None = None
+    stop_plan: str | None = None
     approach_frames: list[np.ndarray] = field(default_factory=list)
     inspected_bev: np.ndarray | None = None  # the workspace's cumulative BEV, once inspected
     inspected: BevTwin | None = None  # what it draws

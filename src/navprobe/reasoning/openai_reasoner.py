@@ -248,7 +248,8 @@ def _terminal(ctx: ExecutiveContext) -> str:
         if ctx.approach_frames
         else ""
     )
-    return f"yes: the stop objective is '{ctx.stop_objective}'{frames}"
+    return (f"yes: the stop objective is '{ctx.stop_objective}'; the preceding action's "
+            f"plan: {ctx.stop_plan}{frames}")  # fmt: skip
 
 
 def _viewpoint(ctx: SkillContext) -> str:

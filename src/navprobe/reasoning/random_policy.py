@@ -79,7 +79,11 @@ class RandomReasoner:
     def _action(self, ctx) -> SkillReply:
         tired = ctx.decision >= self.min_decisions and self.rng.uniform() < self.stop_rate
         if not ctx.candidates or tired:
-            return SkillReply(action=Stop(type="Stop", approach="stay", reason="random stop"))
+            return SkillReply(
+                action=Stop(
+                    type="Stop", approach="stay", stop_objective=ctx.goal, reason="random stop"
+                )
+            )
         agenda = ctx.task_state.active_ids() if ctx.task_state is not None else []
         return SkillReply(action=GoToWaypoint(
             type="GoToWaypoint", direction="random", subgoal_id=agenda[0] if agenda else "goal",

@@ -102,6 +102,7 @@ class Backtrack(Reply):
 class Stop(Reply):
     type: Literal["Stop"]
     approach: Text  # "stay", or where to move close to before stopping
+    stop_objective: Text  # the task's stopping relation, which the terminal check judges
     reason: Text
 
 

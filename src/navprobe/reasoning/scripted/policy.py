@@ -163,6 +163,20 @@ def _go(direction: str, subgoal_id: str, reason: str) -> GoToWaypoint:
     )
 
 
+def stopping_relation(ctx: SkillContext) -> str:
+    """The task's stopping relation, as the Stop states it: next to the ObjectNav
+    target, or the instruction's last route step."""
+    if ctx.kind == "objectnav":
+        return f"next to a {ctx.goal} (within about 1 m)"
+    steps = route_objectives(ctx.goal)
+    return steps[-1] if steps else ctx.goal
+
+
+def _stop(ctx: SkillContext, approach: str, reason: str) -> Stop:
+    return Stop(type="Stop", approach=approach, stop_objective=stopping_relation(ctx),
+                reason=reason)  # fmt: skip
+
+
 def approach(
     ctx: SkillContext, scene: Scene, ref: str | None, limit: float, subgoal_id: str
 ) -> SkillAction:
@@ -170,18 +184,18 @@ def approach(
     of this decision found the stop here not confirmed: then approach it), walk to a
     waypoint that is clearly closer to it, else approach it before stopping."""
     if ref is None or ref not in scene.known.landmarks:
-        return Stop(type="Stop", approach="stay", reason="the stop objective is here")
+        return _stop(ctx, "stay", "the stop objective is here")
     d, label = scene.distance(ref), scene.label(ref)
     refused = ctx.working_memory.of("terminal_check")
     if d <= limit and not refused:
-        return Stop(type="Stop", approach="stay", reason=f"{label} is {d:.1f} m away")
+        return _stop(ctx, "stay", f"{label} is {d:.1f} m away")
     if d <= limit:
         why = f"{label} is {d:.1f} m away, but the stop here was not confirmed"
-        return Stop(type="Stop", approach=f"to {ref}", reason=why)
+        return _stop(ctx, f"to {ref}", why)
     point, gain = scene.position(ref), scene.config.closer_m
     if any(ground_distance(c.position, point) < d - gain for c in ctx.candidates):
         return _go(f"towards {label}", subgoal_id, f"{label} is {d:.1f} m away; getting closer")
-    return Stop(type="Stop", approach=f"to {ref}", reason=f"{label} is {d:.1f} m away")
+    return _stop(ctx, f"to {ref}", f"{label} is {d:.1f} m away")
 
 
 # -- route instructions ------------------------------------------------------------------
@@ -203,7 +217,7 @@ def current_step(ctx: SkillContext) -> Step | None:
 def _vln(ctx: SkillContext, scene: Scene) -> SkillAction:
     step = current_step(ctx)
     if step is None:
-        return Stop(type="Stop", approach="stay", reason="every route step is resolved")
+        return _stop(ctx, "stay", "every route step is resolved")
     clause, why = step.clause, f"{step.subgoal_id} '{step.clause.text}'"
     if clause.action == "stop":
         return _stop_step(ctx, scene, step)
