@@ -3,8 +3,9 @@
 Every step record has at least `decision`, `retrieval_rounds` (one object per round:
 query, items, conclusion, `images` sent and their `image_ids`: per image, the record
 ids it was drawn from, [] for a map), `ekm_ops`, `model_calls` (role, tokens, latency,
-cache hit) and `action` (type, arguments, outcome). Images are referenced by
-record-store ids; positions are world metres and yaws radians, rounded to mm and mrad.
+cache hit; `call_id`, the attempt's line in `records/calls.jsonl`, which holds its request
+and raw reply: `reasoning.call_log`) and `action` (type, arguments, outcome). Images are
+referenced by record-store ids; positions are world metres and yaws radians, rounded to mm and mrad.
 
 - initial step (decision -1): `goal` (the task goal the agent was given),
   `landmark_categories`, `task_state`.

@@ -16,7 +16,8 @@ whose `param` starts with `response_format`, whose code is `invalid_json_schema`
 whose message names json_schema or response_format) switches to json_object for good;
 with `token_param: auto`, a 400 that refuses the token parameter's name switches that
 model to the other name. A bad reply never raises: it ends in `CallResult.error`. The
-SDK's own retries are off so the budget is ours.
+SDK's own retries are off so the budget is ours. Given a `CallLog`, every attempt's
+request as sent and its raw reply are logged (`call_log`), the record naming its line.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from openai import APIConnectionError, APIStatusError, APITimeoutError, OpenAI
 from openai.types.chat import ChatCompletion
 
 from navprobe.reasoning.cache import CacheMiss, Completion, ResponseCache, request_key
+from navprobe.reasoning.call_log import CallLog
 from navprobe.reasoning.config import NO_KEY, BackendConfig, RoleConfig, resolve_api_key
 from navprobe.reasoning.messages import EncodedMessage, Message, encode_messages
 from navprobe.reasoning.model_families import family_of
@@ -72,9 +74,10 @@ class _Failure:
 class OpenAIBackend:
     """Calls any OpenAI-compatible chat-completions endpoint, per-role settings from config.
 
-    `cache` replays or records replies; `sleep` and `rng` drive the backoff (inject them in
-    tests). The API key comes from the environment (`config.api_key_env`, then
-    OPENAI_API_KEY, else a dummy for local servers) and is kept only by the SDK client.
+    `cache` replays or records replies; `call_log` keeps every attempt's request and reply;
+    `sleep` and `rng` drive the backoff (inject them in tests). The API key comes from the
+    environment (`config.api_key_env`, then OPENAI_API_KEY, else a dummy for local
+    servers) and is kept only by the SDK client.
     """
 
     def __init__(
@@ -82,11 +85,12 @@ class OpenAIBackend:
         config: BackendConfig,
         *,
         cache: ResponseCache | None = None,
+        call_log: CallLog | None = None,
         sleep: Callable[[float], None] = time.sleep,
         rng: random.Random | None = None,
     ) -> None:
         self.config = config
-        self.cache = cache
+        self.cache, self.call_log = cache, call_log
         self._sleep = sleep
         self._rng = rng or random.Random()
         self._json_schema_ok = config.structured != "json_object"
@@ -168,9 +172,14 @@ class OpenAIBackend:
     def _keep_max_tokens(self, role: str, limit: int) -> None:
         self._max_tokens[role] = limit
 
-    def _scrub(self, text: str) -> str:
+    def _redact(self, text: str) -> str:
+        """`text` with the API key masked."""
         key = self._client.api_key
-        text = text.replace(key, "***") if key and key != NO_KEY else text
+        return text.replace(key, "***") if key and key != NO_KEY else text
+
+    def _scrub(self, text: str) -> str:
+        """An error message from the server: redacted, and cut to `_MAX_MESSAGE`."""
+        text = self._redact(text)
         return text if len(text) <= _MAX_MESSAGE else text[: _MAX_MESSAGE - 3] + "..."
 
 
@@ -228,10 +237,27 @@ class _Call(Generic[T]):
             delay = self._delay(attempt, failure.retry_after_s)
         head = AttemptRecord(self.role, self.settings.model, attempt, mode, max_tokens, key,
                              token_param)  # fmt: skip
-        self.records.append(_filled(head, fetched, hit, latency, failure, delay))
+        self.records.append(self._logged(_filled(head, fetched, hit, latency, failure, delay),
+                                         mode, fetched))  # fmt: skip
         if delay is not None:
             self.backend._sleep(delay)
         return outcome
+
+    def _logged(self, record: AttemptRecord, mode: StructuredMode,
+                fetched: Completion | _Failure) -> AttemptRecord:  # fmt: skip
+        """`record` with its call-log line, written now (unchanged without a log)."""
+        log = self.backend.call_log
+        if log is None:
+            return record
+        reply = fetched if isinstance(fetched, Completion) else None
+        call_id = log.append(record, self._sent(mode), reply, self.backend._redact)
+        return replace(record, call_id=call_id)
+
+    def _sent(self, mode: StructuredMode) -> list[EncodedMessage]:
+        """The conversation as sent in `mode` (JSON mode adds the schema instruction)."""
+        if mode == "json_object":
+            return _with_system_text(self.convo, json_instruction(self.json_schema))
+        return self.convo
 
     def _key(self, max_tokens: int) -> str:
         """The cache key; it holds the configured `structured` setting, not the mode in use,
@@ -299,12 +325,9 @@ class _Call(Generic[T]):
 
     def _request(self, mode: StructuredMode, max_tokens: int, token_param: str) -> dict[str, Any]:
         settings = self.settings
-        convo = self.convo
-        if mode == "json_object":
-            convo = _with_system_text(convo, json_instruction(self.json_schema))
         request: dict[str, Any] = {
             "model": settings.model,
-            "messages": [m.to_openai(settings.image_detail) for m in convo],
+            "messages": [m.to_openai(settings.image_detail) for m in self._sent(mode)],
             "response_format": response_format(mode, self.schema, self.json_schema),
             token_param: max_tokens,
             "timeout": settings.timeout_s,

@@ -1,5 +1,6 @@
 """Building a reasoner from run options: scripted (offline), openai (any compatible
-endpoint, optionally cached), or the random-waypoint baseline."""
+endpoint, optionally cached, its calls logged in the episode folder), or the
+random-waypoint baseline."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pydantic import BaseModel, ConfigDict
 from navprobe.reasoning.config import BackendConfig
 
 REASONERS = ("scripted", "openai", "random")
+RECORDS = "records"  # the episode's record store folder, where the call log is kept
 
 
 class ReasonerOptions(BaseModel):
@@ -45,8 +47,11 @@ class ReasonerOptions(BaseModel):
                 "jpeg_quality": b.jpeg_quality}  # fmt: skip
 
 
-def make_reasoner(opts: ReasonerOptions) -> Any:
-    """The reasoner named by `opts.name`; ValueError for an unknown name or bad options."""
+def make_reasoner(opts: ReasonerOptions, episode_folder: Path | None = None) -> Any:
+    """The reasoner named by `opts.name`; ValueError for an unknown name or bad options.
+
+    Given the `episode_folder` it plays into, the openai reasoner keeps its call log there
+    (`records/calls.jsonl`, see `call_log`)."""
     if opts.name == "scripted":
         from navprobe.reasoning.scripted.reasoner import ScriptedReasoner
 
@@ -56,13 +61,14 @@ def make_reasoner(opts: ReasonerOptions) -> Any:
 
         return RandomReasoner(seed=opts.seed)
     if opts.name == "openai":
-        return _openai(opts)
+        return _openai(opts, episode_folder)
     raise ValueError(f"unknown reasoner {opts.name!r}; expected one of: {', '.join(REASONERS)}")
 
 
-def _openai(opts: ReasonerOptions):
+def _openai(opts: ReasonerOptions, episode_folder: Path | None):
     from navprobe.reasoning.backend import OpenAIBackend
     from navprobe.reasoning.cache import ResponseCache
+    from navprobe.reasoning.call_log import CallLog
     from navprobe.reasoning.openai_reasoner import OpenAIReasoner
 
     if opts.backend is None:
@@ -72,4 +78,5 @@ def _openai(opts: ReasonerOptions):
         if opts.cache_path is None:
             raise ValueError("a cache mode other than 'off' needs a cache path")
         cache = ResponseCache(opts.cache_path, opts.cache_mode)
-    return OpenAIReasoner(OpenAIBackend(opts.backend, cache=cache))
+    log = CallLog(episode_folder / RECORDS) if episode_folder is not None else None
+    return OpenAIReasoner(OpenAIBackend(opts.backend, cache=cache, call_log=log))

@@ -28,7 +28,9 @@ class AttemptRecord:
     """One attempt of a call (one request, or one cache lookup).
 
     `max_tokens` is the limit sent, under the name `token_param`; `retry_delay_s` the
-    sleep before the next attempt; `request_key` the cache key of the canonical request.
+    sleep before the next attempt; `request_key` the cache key of the canonical request;
+    `call_id` the attempt's line in the episode's call log (`call_log`; None when none is
+    kept, and in traces written before it existed).
     Token counts are None when the server reports no usage; `completion_tokens`
     includes `reasoning_tokens`.
     """
@@ -49,6 +51,7 @@ class AttemptRecord:
     error_kind: ErrorKind | None = None
     error: str | None = None
     retry_delay_s: float | None = None
+    call_id: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
