@@ -8,6 +8,7 @@ from typing import Any
 
 from navprobe.core.observation import DIRECTIONS
 from navprobe.viz.html.agenda import agenda_diff
+from navprobe.viz.html.call_requests import LoggedCalls
 from navprobe.viz.html.episode_data import Decision
 from navprobe.viz.html.episode_pictures import EpisodePictures
 from navprobe.viz.html.markup import Html, el, void
@@ -38,8 +39,8 @@ def _compact(value: Any) -> str:
     return "–" if value is None else str(value)
 
 
-def model_calls(calls: list[dict[str, Any]]) -> Html:
-    """The table of a step's model calls."""
+def model_calls(calls: list[dict[str, Any]], logged: LoggedCalls | None = None) -> Html:
+    """The table of a step's model calls, then what each asked and got back (`logged`)."""
     if not calls:
         return el("p", "no model calls", class_="muted")
     rows = [[c.get("role"), c.get("model"), c.get("attempt"), c.get("prompt_tokens"),
@@ -47,7 +48,8 @@ def model_calls(calls: list[dict[str, Any]]) -> Html:
              "yes" if c.get("cache_hit") else "no", c.get("finish_reason"),
              " ".join(str(c[k]) for k in ("error_kind", "error") if c.get(k)) or None]
             for c in calls]  # fmt: skip
-    return el("div", rows_table(CALL_COLUMNS, rows), class_="wide")
+    table = el("div", rows_table(CALL_COLUMNS, rows), class_="wide")
+    return table + (logged.exchanges(calls) if logged is not None else None)
 
 
 def _views(d: Decision, pics: EpisodePictures) -> Html:
@@ -175,8 +177,9 @@ def _action(d: Decision) -> Html:
               el("p", "none recorded", class_="muted"))  # fmt: skip
 
 
-def decision_panel(d: Decision, total: int, pics: EpisodePictures) -> Html:
-    """The section of decision `d` of `total`."""
+def decision_panel(d: Decision, total: int, pics: EpisodePictures,
+                   logged: LoggedCalls | None = None) -> Html:  # fmt: skip
+    """The section of decision `d` of `total`; `logged` the episode's call log."""
     step, k = d.step, d.index
     nav = el(
         "span",
@@ -206,7 +209,7 @@ def decision_panel(d: Decision, total: int, pics: EpisodePictures) -> Html:
               el("p", "none", class_="muted"),
               _working_memory(step),
               el("h3", "skill"), _skills(step), _action(d), _stair_move(step),
-              el("h3", "model calls"), model_calls(step.get("model_calls") or []),
+              el("h3", "model calls"), model_calls(step.get("model_calls") or [], logged),
               el("p", "seconds: ", ", ".join(f"{n} {v:.2f}" for n, v in times.items()),
                  f"; actions used so far {step.get('actions_used', '?')}", class_="muted small"),
               class_="decision card", id=f"d{k}", data_decision=k)  # fmt: skip

@@ -1,5 +1,5 @@
 """An episode folder read for reports: the decisions of its trace with the records they
-name, its metrics and its configuration.
+name, its metrics, its configuration and its call log (`records/calls.jsonl`, by id).
 
 The trace names each decision's views (`obs_ids`), its place's detections and the
 landmarks they updated, each move's frames (`frame_ids`) and path, and the records of
@@ -10,7 +10,7 @@ with the inference at the end of this module (marked there).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,8 +20,10 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import DIRECTIONS
 from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.memory.records import RecordStore
+from navprobe.reasoning.call_log import read_call_log
 
 Step = dict[str, Any]
+RECORDS = "records"  # the record store's folder, which holds the call log too
 POSE_TOLERANCE_M = 0.05  # a place's front view must sit this close to the decision pose
 MAX_FRAME_EVERY = 10
 
@@ -66,6 +68,7 @@ class Episode:
     metrics: dict[str, Any]
     config: dict[str, Any]
     store: RecordStore
+    calls: dict[int, Step] = field(default_factory=dict)  # the call log's lines by id
 
     @property
     def goal(self) -> str | None:
@@ -91,11 +94,12 @@ def load_episode(folder: Path) -> Episode:
     steps = read_trace(folder)
     initial = next((s for s in steps if s.get("decision") == -1), {})
     taken = [s for s in steps if s.get("decision", -1) >= 0]
-    store = RecordStore.open(folder / "records")
+    store = RecordStore.open(folder / RECORDS)
     recorded = all("obs_ids" in s for s in taken)
     decisions = _recorded(taken) if recorded else _inferred(store, taken)
     return Episode(folder, initial, decisions, _json(folder / "metrics.json"),
-                   _json(folder / "config.json"), store)  # fmt: skip
+                   _json(folder / "config.json"), store,
+                   read_call_log(folder / RECORDS))  # fmt: skip
 
 
 def _json(path: Path) -> dict[str, Any]:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from navprobe.viz.html.agenda import agenda_list
+from navprobe.viz.html.call_requests import LoggedCalls
 from navprobe.viz.html.decision_panel import decision_panel, key_values, model_calls
 from navprobe.viz.html.document import document
-from navprobe.viz.html.episode_data import Episode
+from navprobe.viz.html.episode_data import RECORDS, Episode
 from navprobe.viz.html.episode_pictures import EpisodePictures
 from navprobe.viz.html.markup import Html, el, void
 from navprobe.viz.html.scripts import DECISION_NAV
@@ -78,27 +81,30 @@ def _timeline(episode: Episode) -> Html:
     return el("nav", ticks, class_="timeline", aria_label="decisions")
 
 
-def _initial(episode: Episode) -> Html:
+def _initial(episode: Episode, logged: LoggedCalls) -> Html:
     step = episode.initial
     cats = step.get("landmark_categories") or []
     return el("section", el("h2", "Before the first decision"),
               agenda_list(step.get("task_state")),
               el("h3", "landmark categories"),
               el("div", [el("span", c, class_="chip") for c in cats] or "–"),
-              el("h3", "model calls"), model_calls(step.get("model_calls") or []),
+              el("h3", "model calls"), model_calls(step.get("model_calls") or [], logged),
               class_="card")  # fmt: skip
 
 
-def episode_page(episode: Episode, pics: EpisodePictures, back: str | None = None) -> str:
-    """The page of `episode`; `back` links to the run page."""
+def episode_page(episode: Episode, pics: EpisodePictures, back: str | None = None,
+                 site: Path | None = None) -> str:  # fmt: skip
+    """The page of `episode`; `back` links to the run page; `site` is the folder the page
+    is written in (the call log's images are linked relative to it; absolute without)."""
     total = len(episode.decisions)
+    logged = LoggedCalls(episode.calls, episode.folder / RECORDS, site)
     body = [
         _summary(episode, pics, back),
         _overview(pics),
-        _initial(episode),
+        _initial(episode, logged),
         el("h2", f"{total} decisions"),
         _timeline(episode),
-        [decision_panel(d, total, pics) for d in episode.decisions],
+        [decision_panel(d, total, pics, logged) for d in episode.decisions],
     ]
     return document(f"NavProbe · {episode.title}", Html(el("div", body, id="episode",
                                                            data_decisions=total)),
