@@ -14,9 +14,12 @@ from navprobe.agent.runner import is_error, resolved_config, run_one
 from navprobe.cli.errors import RunFailed
 from navprobe.cli.metric_tables import metrics_table
 from navprobe.core.episode import EpisodeSpec
+from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.envs.base import Environment
 from navprobe.envs.factory import is_remote, make_environment
-from navprobe.reasoning.factory import ReasonerOptions, make_reasoner
+from navprobe.eval.costs import OFFLINE_MODELS, PriceTable, trace_costs
+from navprobe.reasoning.call_log import CALL_LOG
+from navprobe.reasoning.factory import RECORDS, ReasonerOptions, make_reasoner
 
 console = Console(emoji=False)
 METRIC_KEYS = {"vln": ("ne", "osr", "success", "spl", "ndtw", "sdtw", "path_length"),
@@ -51,13 +54,15 @@ def open_world(world: WorldOptions, cfg: AgentConfig) -> Environment:
 
 def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: AgentConfig,
                 out: Path, env: Environment, verbose: bool = True,
-                world: WorldOptions | None = None) -> dict:  # fmt: skip
+                world: WorldOptions | None = None,
+                prices: PriceTable | None = None) -> dict:  # fmt: skip
     """Run the agent on an episode in `env` (opened by `open_world(world)`); print a
-    summary; the metrics dict. The detector's noise is seeded by `cfg.detector_seed`."""
+    summary (with the models' calls, tokens and their cost by `prices`); the metrics
+    dict. The detector's noise is seeded by `cfg.detector_seed`."""
     world = world or WorldOptions()
     from navprobe.perception.factory import detector_factory
 
-    reasoner = make_reasoner(opts)
+    reasoner = make_reasoner(opts, out)
     detectors = detector_factory(world.detector, cfg.detector_threshold, cfg.detector_seed,
                                  world.yolo_weights)  # fmt: skip
     agent = NavProbeAgent(reasoner, cfg, detector_factory=detectors,
@@ -71,7 +76,7 @@ def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: Agen
     hashed = {**config, "reasoner": opts.results_settings()}  # not the endpoint or the cache
     metrics = _scored(env, episode, agent, out, config, hashed)
     route = _save_route(env, episode, out)
-    _summary(metrics, episode.kind, out, route)
+    _summary(metrics, episode.kind, out, route, prices)
     return metrics
 
 
@@ -137,20 +142,71 @@ def _detector_config(world: WorldOptions) -> dict:
     return {"name": world.detector, "weights": weights}
 
 
-def _summary(metrics: dict, kind: str, out: Path, route: Path | None) -> None:
+def _summary(metrics: dict, kind: str, out: Path, route: Path | None,
+             prices: PriceTable | None) -> None:  # fmt: skip
     """The metrics table; a world without an evaluator (a robot) shows "-" for them, and
-    an episode that ended by error shows none (its figures are no result)."""
-    files = {"trace": out / "trace.jsonl", "metrics": out / "metrics.json"}
+    an episode that ended by error shows none (its figures are no result). Then what the
+    model calls were, and the files."""
+    calls = out / RECORDS / CALL_LOG
+    files = {"trace": out / TRACE_FILE, "metrics": out / "metrics.json",
+             "calls": calls if calls.is_file() else None}  # fmt: skip
     if is_error(metrics):
         ended = f"the episode ended by {metrics['ended_by']}"
         console.print(f"no metrics: {ended} after {metrics.get('decisions')} decisions",
                       highlight=False, markup=False)  # fmt: skip
+        _model_use(out, prices)
         _files(files)
         return
     heading = (f"ended by {metrics.get('ended_by')} after {metrics.get('decisions')} decisions, "
                f"{metrics.get('actions')} actions")  # fmt: skip
     console.print(metrics_table(heading, metrics, METRIC_KEYS[kind]))
-    _files({**files, "route": route, "images": out / "records"})
+    _model_use(out, prices)
+    _files({**files, "route": route, "images": out / RECORDS})
+
+
+def _model_use(out: Path, prices: PriceTable | None) -> None:
+    """The model of each role, the calls and tokens (counted as `eval` counts them) and
+    their cost, or why it is unknown."""
+    steps = read_trace(out) if (out / TRACE_FILE).is_file() else []
+    costs, by_model = trace_costs(steps, prices), _roles_by_model(steps)
+    hits, failed = (sum(r[k] for r in costs["by_role"].values()) for k in ("cache_hits", "errors"))
+    lines = {
+        "model": _models(by_model),
+        "calls": f"{costs['calls']} ({hits} cache hits, {failed} failed attempts), tokens "
+                 f"{costs['prompt_tokens']:,} prompt + {costs['completion_tokens']:,} completion",
+        "cost": _cost(costs, by_model, prices),
+    }  # fmt: skip
+    for name, text in lines.items():
+        console.print(f"{name:8} {text}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _roles_by_model(steps: list[dict]) -> dict[str, list[str]]:
+    """The roles each model (or offline reasoner) answered, in the order first called."""
+    out: dict[str, list[str]] = {}
+    for role, model in {c["role"]: c["model"] for s in steps for c in s["model_calls"]}.items():
+        out.setdefault(model, []).append(role)
+    return out
+
+
+def _models(by_model: dict[str, list[str]]) -> str:
+    if len(by_model) == 1:
+        return f"{next(iter(by_model))} (every role)"
+    return "; ".join(f"{m}: {', '.join(roles)}" for m, roles in by_model.items()) or "none"
+
+
+def _cost(costs: dict, by_model: dict[str, list[str]], prices: PriceTable | None) -> str:
+    """The episode's price in USD, or why it is unknown."""
+    paid = [m for m in by_model if m not in OFFLINE_MODELS]
+    if not paid:
+        return "none (no model was called)"
+    if costs["price_usd"] is not None:
+        return f"{costs['price_usd']:.4f} USD"
+    if prices is None:
+        return "price unknown (no price table: pass --prices FILE)"
+    missing = [m for m in paid if m not in prices]
+    if missing:
+        return f"price unknown ({', '.join(missing)} not in the price table)"
+    return "price unknown (the server reported no token usage)"
 
 
 def _files(files: dict[str, Path | None]) -> None:

@@ -12,6 +12,7 @@ from navprobe.cli import model_options as mo
 from navprobe.cli import outputs, rerun
 from navprobe.cli.errors import fail, user_errors
 from navprobe.envs.factory import ENV_HELP, check_env_spec
+from navprobe.eval.costs import PriceTable, load_prices
 from navprobe.perception.factory import check_detector
 
 console = Console(emoji=False)
@@ -46,12 +47,14 @@ def run(
     seed: int = typer.Option(DEFAULT_SEED, help="seed of the detector noise and random baseline"),
     quiet: bool = typer.Option(False, help="no per-decision progress"),
     report: bool = typer.Option(False, help="write the episode's HTML page (OUT/report/site)"),
+    prices: Path = typer.Option(None, help="YAML {model: {prompt, completion}} in USD/1M tok"),
     env_timeout: float = typer.Option(60.0, help="seconds allowed per remote operation"),
     detector: str = typer.Option("sensor", help="landmark detector: sensor | yolo-world"),
     yolo_weights: Path = typer.Option(None, help="YOLO-World weights file (--detector yolo-world)"),
     force: bool = outputs.FORCE,
 ) -> None:
-    """Run the agent on one episode; writes trace.jsonl, config.json and metrics.json.
+    """Run the agent on one episode; writes trace.jsonl, config.json, metrics.json and,
+    with a model, its call log (records/calls.jsonl); prints the calls, tokens and cost.
 
     `--config OUT/config.json` runs again what an earlier run wrote there (episode, agent,
     reasoner, cache and detector). Exits with 1 when the episode ended by error (a model
@@ -69,7 +72,8 @@ def run(
                                     seed, detector, yolo_weights, reasoner, model_config,
                                     overrides)  # fmt: skip
         _check(setup, env, env_timeout)
-    metrics = _play(setup, env, env_timeout, out, quiet, report, force)
+        table = load_prices(prices) if prices is not None else None
+    metrics = _play(setup, env, env_timeout, out, quiet, report, force, table)
     if config is not None:
         _say_hash(config, out)
     _verdict(metrics, out)
@@ -109,7 +113,7 @@ def _check(setup: rerun.RunSetup, env: str, env_timeout: float) -> None:
 
 
 def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet: bool,
-          report: bool, force: bool) -> dict:  # fmt: skip
+          report: bool, force: bool, prices: PriceTable | None) -> dict:  # fmt: skip
     """Load the episode, claim the folder, run, and write the page on request."""
     from navprobe.cli.agent_run import WorldOptions, check_world, open_world, run_episode
     from navprobe.episodes import load_episode
@@ -123,7 +127,7 @@ def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet:
     try:
         with user_errors(), outputs.claimed(out, outputs.RUN, force):
             metrics = run_episode(spec, setup.episode, setup.reasoner, setup.agent, out,
-                                  world_env, not quiet, world)  # fmt: skip
+                                  world_env, not quiet, world, prices)  # fmt: skip
             if report:
                 from navprobe.cli.report import episode_page
 
