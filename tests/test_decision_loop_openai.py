@@ -210,6 +210,29 @@ def test_two_failed_preparations_end_the_episode_with_both_feedbacks(tmp_path):
     assert steps[0]["preparations"] == 2 and "label" not in steps[0]["action"]["outcome"]
 
 
+def test_one_retrieval_budget_per_decision_and_the_ekm_once_at_its_end(tmp_path):
+    def grounder(t: Turn):  # decision 0 grounds once; decision 1's first finds nothing
+        if t.k == 2:
+            return {"reason": "nothing on the left", "view": None, "label": None}
+        return None
+
+    with ModelServer(stop_at=99, roles={"grounder": grounder}) as server:
+        _, steps = _play(server, tmp_path, max_decisions=2)
+    turns = server.turns
+    start = next(i for i, t in enumerate(turns) if t.decision == 1)
+    rest = turns[start:]
+    runs = [t for t in rest if t.role == "executive" and t.decision == 1]
+    used = [int(re.search(r"Retrieval workspace: (\d+) of 6 rounds used", t.text)[1])
+            for t in runs]  # fmt: skip
+    assert used == [0, 1, 1, 2]  # retrieve, conclude; the reassessment goes on from 1
+    assert re.search(r"round (\d+)", runs[2].text)[1] == "2"  # calls counted on
+    assert "round 1: query: what was at n0?" in runs[2].text  # the first run's round, kept
+    ekm = [i for i, t in enumerate(rest) if t.role == "ekm"]
+    last = max(i for i, t in enumerate(rest) if t.role in ("skill_policy", "grounder"))
+    assert len(ekm) == 1 and ekm[0] > last  # once, after the decision's last choice
+    assert steps[1]["preparations"] == 1 and len(steps[1]["retrieval_rounds"]) == 2
+
+
 # -- 3. Backtrack: a switch of the planning viewpoint --------------------------------------
 class _Backtracking:
     """Skill and grounder scripts: at decision 2 the policy switches to the first anchor

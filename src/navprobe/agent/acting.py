@@ -27,6 +27,7 @@ from navprobe.mapping.overlays import BevEdge, BevTwin, draw_bev_twin, draw_view
 from navprobe.memory.bev_overview import bev_overview_twin
 from navprobe.memory.ekm import apply_operations, ekm_context
 from navprobe.memory.evidence_records import as_xyz_points, path_points
+from navprobe.memory.retrieval import Workspace
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import EkmContext, GroundContext, SkillContext
 from navprobe.reasoning.reasoner import Reasoner
@@ -43,11 +44,11 @@ class Bev(NamedTuple):
 
 
 def consolidate(mem: EpisodeMemory, node_id: str, reasoner: Reasoner, step: StepRecord,
-                records: Sequence = ()) -> None:  # fmt: skip
-    """EKM once per decision with retrieval: knowledge ops on the retrieved refs;
-    `records` are the records the decision retrieved (shown to the EKM in its text)."""
-    ws = mem.last_workspace
-    if ws is None or not ws.rounds:
+                ws: Workspace, records: Sequence = ()) -> None:  # fmt: skip
+    """EKM once at the end of a decision with retrieval: knowledge ops on the refs its
+    workspace `ws` retrieved; `records` are the records the decision retrieved (shown
+    to the EKM in its text)."""
+    if not ws.rounds:
         return
     retrieved = list(ws.inspected)
     text = ekm_context(ws, mem.knowledge)

@@ -6,7 +6,9 @@
    approach that did not reach its waypoint is not checked: the next decision reports
    it as a failed move. "done" ends the episode with STOP; "continue" writes its missing
    constraints to the working memory and the decision goes on.
-2. Executive rounds, then EKM.
+2. Executive rounds. Every executive run of the decision (the terminal check, the
+   assessment, each reassessment) shares one workspace and one budget of `r_max`
+   retrieval rounds (`DecisionProbe`).
 3. Skill choice. A Backtrack switches the planning viewpoint to a visited place's
    stored panorama (at most `max_backtracks` switches, never at decision 0, never to
    the current place); the robot does not move until a move is grounded there.
@@ -17,6 +19,9 @@
    next decision. A VerticalMove is grounded on candidates on the stairs in the current
    views (agent/stairs.py), walked to, and climbed on to the next landing; the next
    decision reports the stair move in its working memory (a new floor, or why not).
+
+6. EKM, once at the end of a decision that retrieved and goes on (the episode did not
+   end in it), over all the decision's retrieval rounds and conclusions.
 
 Everything that happens goes to the decision's working memory, which every later
 executive round, the skill policy and the grounder read, and to the trace.
@@ -39,7 +44,7 @@ from navprobe.agent.acting import (
     stop_candidates,
 )
 from navprobe.agent.config import AgentConfig
-from navprobe.agent.executive import ExecutiveOutcome, run_executive
+from navprobe.agent.executive import DecisionProbe, ExecutiveOutcome, run_executive
 from navprobe.agent.stairs import StairMove, stair_region
 from navprobe.agent.state import EpisodeMemory, PendingStop, Place, StepRecord
 from navprobe.core.observation import Detection
@@ -70,9 +75,11 @@ class Decision:
     cfg: AgentConfig
     wm: WorkingMemory = field(default_factory=WorkingMemory)
     ending: Ending = field(default_factory=Ending)
+    probe: DecisionProbe | None = None  # opened when the decision starts
 
     def run(self, pending: PendingStop | None) -> Ending:
         """Play the decision; the trace fields go to `step`."""
+        self.probe = DecisionProbe.open(self.mem, self.place, self.cfg)
         try:
             self._previous_move()
             self.mem.last_outcome, self.mem.last_node = None, self.place.node_id
@@ -80,10 +87,10 @@ class Decision:
                 return self.ending
             ex = self._executive()
             if ex is not None:
-                if self.cfg.ekm:
-                    consolidate(self.mem, self.place.node_id, self.reasoner, self.step,
-                                ex.records)  # fmt: skip
                 self._act(ex.assessment, list(ex.conclusions))
+            if self.cfg.ekm and not self.ending.stopped and self.ending.ended_by is None:
+                consolidate(self.mem, self.place.node_id, self.reasoner, self.step,
+                            self.probe.workspace, self.probe.records)  # fmt: skip
         finally:
             self.step.data["working_memory"] = self.wm.to_list()
         return self.ending
@@ -139,7 +146,7 @@ class Decision:
         mem, step = self.mem, self.step
         before = mem.task_state.to_dict() if mem.task_state else None
         ex = run_executive(mem, self.place, step.decision, self.reasoner, self.cfg, step,
-                           self.wm, terminal)  # fmt: skip
+                           self.wm, self.probe, terminal)  # fmt: skip
         step.data.setdefault("task_state_before", before)
         after = mem.task_state.to_dict() if mem.task_state else None
         step.data.update(assessment=ex.assessment, task_state=after)

@@ -1,7 +1,9 @@
 """Executive rounds of one decision: assess, probe memory, conclude, revise the agenda.
 
-Up to `r_max` retrieval rounds; each batch of evidence is attached to the next call
-only, which must state a conclusion first. At the budget limit the last batch is still
+Up to `r_max` retrieval rounds per decision, shared by every executive run of the
+decision (the terminal check, the first assessment, each reassessment): one workspace,
+one cumulative BEV, one budget (`DecisionProbe`). Each batch of evidence is attached to
+the next call only, which must state a conclusion first. At the budget limit the last batch is still
 interpreted. Task-state operations are validated on a copy (the check) and applied
 all-or-nothing; "done" is refused while subgoals remain active after them. Every round
 writes what it did (assessment, task operations, retrieval, conclusion) to the
@@ -21,7 +23,7 @@ from navprobe.memory.evidence_images import camera_pose
 from navprobe.memory.evidence_records import path_points
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import MemoryIndex, build_index
-from navprobe.memory.retrieval import Retriever, Workspace
+from navprobe.memory.retrieval import FullGraphContext, Retriever, Workspace
 from navprobe.memory.task_state import TaskState
 from navprobe.memory.working_memory import WorkingMemory
 from navprobe.reasoning.contexts import ExecutiveContext, PlaceMark, PlaceViews, SeenObject
@@ -36,7 +38,27 @@ class ExecutiveOutcome:
     terminal: str | None = None
     missing: list[str] = field(default_factory=list)
     error: str | None = None
+
+
+@dataclass
+class DecisionProbe:
+    """One decision's retrieval: the memory index at its place, the retriever, the one
+    workspace (rounds, cumulative BEV, budget of `r_max` rounds) every executive run of
+    the decision shares, the full_graph preload, and the executive calls made so far."""
+
+    index: MemoryIndex
+    retriever: Retriever
+    workspace: Workspace
+    preload: FullGraphContext | None = None
+    calls: int = 0
     records: list = field(default_factory=list)  # every record retrieved (for the EKM)
+
+    @classmethod
+    def open(cls, mem: EpisodeMemory, place: Place, cfg: AgentConfig) -> DecisionProbe:
+        index = build_index(mem.graph, mem.knowledge, place.node_id, geometry=cfg.index_geometry)
+        retriever = Retriever(mem.graph, index, mem.occupancy, max_images=cfg.max_evidence_images)
+        preload = retriever.full_graph() if cfg.ablation == "full_graph" else None
+        return cls(index, retriever, Workspace(max_rounds=cfg.r_max), preload)
 
 
 def make_check(ctx: ExecutiveContext, retriever: Retriever):
@@ -77,21 +99,21 @@ def _ops_problem(state: TaskState | None, reply: ExecutiveReply, node_id: str) -
 
 def run_executive(
     mem: EpisodeMemory, place: Place, decision: int, reasoner: Reasoner, cfg: AgentConfig,
-    step: StepRecord, wm: WorkingMemory, terminal: PendingStop | None = None,
+    step: StepRecord, wm: WorkingMemory, probe: DecisionProbe,
+    terminal: PendingStop | None = None,
 ) -> ExecutiveOutcome:  # fmt: skip
-    """The executive's rounds at `place`; task-state changes are applied to `mem`.
+    """The executive's rounds at `place`, on the decision's `probe` (its rounds left);
+    task-state changes are applied to `mem`.
 
     With `terminal`, these rounds are the terminal check of a pending Stop, on the
     fresh views of `place` (the approach's endpoint)."""
-    index = build_index(mem.graph, mem.knowledge, place.node_id, geometry=cfg.index_geometry)
-    retriever = Retriever(mem.graph, index, mem.occupancy, max_images=cfg.max_evidence_images)
-    workspace, out, evidence = Workspace(max_rounds=cfg.r_max), ExecutiveOutcome(), None
-    preload, (views, twin) = _preloaded(cfg, retriever), executive_views_twin(mem, place)
-    for rnd in range(cfg.r_max + 1):
-        ctx = _context(mem, place, views, twin, decision, rnd, index, workspace, evidence, cfg,
-                       preload, terminal, wm)  # fmt: skip
+    workspace, out, evidence = probe.workspace, ExecutiveOutcome(), None
+    views, twin = executive_views_twin(mem, place)
+    for _ in range(workspace.rounds_left + 1):
+        ctx = _context(mem, place, views, twin, decision, probe, evidence, cfg, terminal, wm)
+        probe.calls += 1
         step.data.setdefault("executive_context", []).append(context_size(ctx))
-        result = step.calls(reasoner.executive(ctx, make_check(ctx, retriever)))
+        result = step.calls(reasoner.executive(ctx, make_check(ctx, probe.retriever)))
         if not result.ok:
             out.error = f"executive: {result.error}"
             break
@@ -99,8 +121,8 @@ def run_executive(
         _absorb(mem, place, reply, workspace, out, step, wm)
         if reply.retrieval is None or not ctx.can_retrieve:
             break
-        evidence = workspace.probe(retriever, reply.retrieval)
-        out.records += evidence.facts
+        evidence = workspace.probe(probe.retriever, reply.retrieval)
+        probe.records += evidence.facts
         refs = ", ".join(f"{ref}.{'/'.join(fields)}" for ref, fields in evidence.items)
         wm.add("retrieval", f"asked: {evidence.query} ({refs or 'nothing rendered'})")
         step.retrieval_rounds.append({
@@ -108,8 +130,7 @@ def run_executive(
             "images": len(evidence.images),
             "image_ids": [list(im.records) for im in evidence.images],
         })  # fmt: skip
-    mem.last_workspace = workspace
-    mem.inspected = mem.graph.refs() if preload is not None else list(workspace.inspected)
+    mem.inspected = mem.graph.refs() if probe.preload else list(workspace.inspected)
     return out
 
 
@@ -126,22 +147,17 @@ def context_size(ctx: ExecutiveContext) -> dict[str, int]:
     }
 
 
-def _preloaded(cfg: AgentConfig, retriever: Retriever):
-    if cfg.ablation != "full_graph":
-        return None
-    return retriever.full_graph()
-
-
-def _context(mem, place, views, twin: PlaceViews, decision, rnd, index: MemoryIndex, workspace,
-             evidence, cfg, preload, terminal: PendingStop | None,
-             wm: WorkingMemory) -> ExecutiveContext:  # fmt: skip
+def _context(mem, place, views, twin: PlaceViews, decision, probe: DecisionProbe, evidence,
+             cfg, terminal: PendingStop | None, wm: WorkingMemory) -> ExecutiveContext:  # fmt: skip
+    index, workspace, preload = probe.index, probe.workspace, probe.preload
     can = cfg.retrieval and decision > 0 and workspace.rounds_left > 0 and index.retrievable()
     text = preload.text if preload is not None else index.text()
     pose = mem.graph.nodes[place.node_id].pose
     frames = [mem.store.rgb(f) for f in terminal.frame_ids] if terminal else []
     bev, drawn = workspace.bev(mem.graph, mem.occupancy) if workspace.inspected else (None, None)
     return ExecutiveContext(
-        goal=mem.goal, kind=mem.kind, decision=decision, round=rnd, node_id=place.node_id,
+        goal=mem.goal, kind=mem.kind, decision=decision, round=probe.calls,
+        node_id=place.node_id,
         pose=pose, floor=mem.graph.nodes[place.node_id].floor,
         views=views, detections=place.detections, current=twin,
         task_state=mem.task_state, index=index, index_text=text, workspace=workspace,

@@ -12,7 +12,6 @@ from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.knowledge import EntityKnowledge
 from navprobe.memory.records import RecordStore
-from navprobe.memory.retrieval import Workspace
 from navprobe.memory.task_state import TaskState
 from navprobe.perception.detector import Detector
 from navprobe.reasoning.result import CallResult
@@ -62,7 +61,6 @@ class EpisodeMemory:
     last_vertical: StairMove | None = None  # the VerticalMove made, judged at arrival
     pending_stop: PendingStop | None = None  # a Stop whose terminal check opens the next decision
     assessments: list[str] = field(default_factory=list)
-    last_workspace: Workspace | None = None  # the latest decision's retrieval rounds
     # the refs the latest executive rounds inspected (every ref under full_graph, whose
     # preload shows them all): what the skill policy's and the grounder's BEVs draw
     inspected: list[str] = field(default_factory=list)
