@@ -294,18 +294,14 @@ def test_place_memory_lists_each_views_detections_and_guesses_the_room(real):
     assert empty.place.startswith("Unknown room") and empty.front == "No landmark detected."
 
 
-def _ground(action, cands, pose, graph, feedback: str | None = None):
-    """The grounder on the twin of its BEV (places, landmarks, candidates) only; with
-    `feedback`, an earlier grounding of the decision found no waypoint."""
+def _ground(action, cands, pose, graph):
+    """The grounder on the twin of its BEV (places, landmarks, candidates) only."""
     bev = BevTwin(
         nodes=tuple((r, n.pose.position) for r, n in graph.nodes.items()),
         landmarks=tuple((r, lm.category, lm.position) for r, lm in graph.landmarks.items()),
         candidates=tuple((c.label, c.position) for c in cands),
     )  # fmt: skip
-    wm = WorkingMemory()
-    if feedback is not None:
-        wm.add("grounding", feedback)
-    ctx = GroundContext(action, cands, [], np.zeros((2, 2, 3), np.uint8), bev, pose, wm)
+    ctx = GroundContext(action, cands, [], np.zeros((2, 2, 3), np.uint8), bev, pose)
     return ok(REASONER.grounder(ctx, permissive), "grounder")
 
 
@@ -354,12 +350,11 @@ def test_grounder_bearings_preference_tolerance_and_none(views):
     assert _ground(_go("left"), cands, pose, w.graph).label == 2  # longer path, still close
     assert _ground(_go("right"), cands, pose, w.graph).label == 3
     assert _ground(_go("straight ahead"), cands, pose, w.graph).label == 4
-    none = _ground(_go("back"), cands, pose, w.graph)
+    assert _ground(_go("back"), cands, pose, w.graph).label == 2  # 80 deg off: relaxed
+    none = _ground(_go("back"), _ring(pose, {1: (85, 1.0), 4: (5, 3.0)}), pose, w.graph)
     assert none.label is None and "deg" in none.reason
-    ahead = _ring(pose, {1: (20, 2.0)})
-    assert _ground(_go("left"), ahead, pose, w.graph).label is None  # 70 deg off
-    relaxed = _ground(_go("left"), ahead, pose, w.graph, "GoToWaypoint at n0: no waypoint fits")
-    assert relaxed.label == 1  # relaxed after earlier grounding feedback
+    assert _ground(_go("left"), _ring(pose, {1: (20, 2.0)}), pose, w.graph).label == 1  # relaxed
+    assert _ground(_go("left"), _ring(pose, {1: (-20, 2.0)}), pose, w.graph).label is None
     near_sofa = [*_ring(pose, {1: (0, 2.0)}), Candidate(2, (2.6, 0.0, 2.4), "frontier", 4.0)]
     assert _ground(_go("towards landmark_0 (sofa)"), near_sofa, pose, w.graph).label == 2
     far = _ground(_go("towards landmark_0"), _ring(pose, {1: (0, 2.0)}), pose, w.graph)

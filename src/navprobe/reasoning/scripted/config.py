@@ -26,7 +26,7 @@ class ScriptedConfig:
     min_score: float = 0.8  # a single sighting at least this confident
     bearing_tolerance_deg: float = 60.0  # grounding tolerances, first attempt
     landmark_tolerance_m: float = 3.0
-    relaxed_bearing_deg: float = 90.0  # and after grounding feedback in the decision
+    relaxed_bearing_deg: float = 90.0  # and when nothing fits within them
     relaxed_landmark_m: float = 6.0
     path_preference: float = 0.5  # score bonus of the longest path against bearing error
     closer_m: float = 0.5  # a waypoint this much closer to the stop landmark is worth a move

@@ -4,7 +4,7 @@
 that point; left / right / back / straight: the candidate whose bearing from the
 agent's heading is closest to +90 / -90 / 180 / 0 deg, longer paths preferred;
 "frontier": the frontier candidate farthest from every visited place. None fits
-beyond the tolerances, which are relaxed once the decision holds grounding feedback.
+beyond the tolerances; the grounder then tries relaxed ones before saying so.
 """
 
 from __future__ import annotations

@@ -104,9 +104,10 @@ class ScriptedReasoner:
     def _ground(self, ctx: GroundContext) -> GrounderReply:
         if isinstance(ctx.action, Stop) and ctx.action.approach.strip().lower() == "stay":
             return GrounderReply(reason="stay: no waypoint is needed", view=None, label=None)
-        relaxed = bool(ctx.working_memory.of("grounding"))  # an earlier one found none
         known = from_shown(bev=ctx.bev_twin)
-        pick = choose(aim(ctx.action), ctx.candidates, ctx.pose, known, self.config, relaxed)
+        pick = choose(aim(ctx.action), ctx.candidates, ctx.pose, known, self.config, False)
+        if pick.label is None:  # nothing within the tolerances: the nearest fit beyond them
+            pick = choose(aim(ctx.action), ctx.candidates, ctx.pose, known, self.config, True)
         chosen = next((c for c in ctx.candidates if c.label == pick.label), None)
         view = view_of(chosen) if chosen is not None else None
         return GrounderReply(reason=pick.reason, view=view, label=pick.label)
