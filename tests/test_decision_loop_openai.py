@@ -276,9 +276,15 @@ def test_a_backtrack_switches_the_viewpoint_and_the_robot_moves_only_after(backt
     assert step["backtracks"] == ["n0"]
     assert [k["place"] for k in step["skills"]] == [step["node"], "n0"]
     first = next(t for t in server.of("skill_policy") if t.decision == 2)
-    at = server.turns.index(first)
-    stored, grounder = server.turns[at + 1], server.turns[at + 2]  # nothing in between
+    after = server.turns[server.turns.index(first) + 1 :]
+    k = next(i for i, t in enumerate(after) if t.role != "executive")
+    reassess, (stored, grounder) = after[:k], after[k : k + 2]  # nothing else in between
+    assert reassess and {t.decision for t in reassess} == {2}  # the executive first
+    assert " at n0 (its stored views; the robot is not here)" in reassess[0].text
+    assert _captions(reassess[0])[:4] == [f"stored view n0 {d}" for d in DIRECTIONS]
+    assert "planning viewpoint switched to n0" in _working_memory(reassess[0])
     assert (stored.role, stored.decision, grounder.role) == ("skill_policy", 2, "grounder")
+    assert reassess[-1].answer["assessment"] in stored.text  # the reassessment, passed on
     assert ("Planning from: the stored views of n0, switched to by Backtrack; the robot has "
             "not moved") in stored.text  # fmt: skip
     assert _captions(stored)[:4] == [f"stored view n0 {d}" for d in DIRECTIONS]
@@ -299,8 +305,8 @@ def test_a_backtrack_switches_the_viewpoint_and_the_robot_moves_only_after(backt
 def test_after_a_backtrack_the_grounder_is_told_the_views_are_stored(backtracked):
     server, steps, _ = backtracked
     first = next(t for t in server.of("skill_policy") if t.decision == 2)
-    grounder = server.turns[server.turns.index(first) + 2]
-    assert grounder.role == "grounder" and steps[2]["backtracks"] == ["n0"]
+    grounder = next(t for t in server.turns[server.turns.index(first) :] if t.role == "grounder")
+    assert steps[2]["backtracks"] == ["n0"]
     n0 = re.search(r"^Decision 0, round 0, at n0, floor 0, (\(x, z\) \S+ \S+) m",
                    server.of("executive")[0].text, flags=re.M).group(1)  # fmt: skip
     robot = re.search(r"^Robot at (.+)$", grounder.text, flags=re.M).group(1)

@@ -11,7 +11,9 @@
    retrieval rounds (`DecisionProbe`).
 3. Skill choice. A Backtrack switches the planning viewpoint to a visited place's
    stored panorama (at most `max_backtracks` switches, never at decision 0, never to
-   the current place); the robot does not move until a move is grounded there.
+   the current place); the executive first reassesses on that place's stored views
+   (the task state is no longer current), then the skill policy chooses there; the
+   robot does not move until a move is grounded there.
 4. Grounding. "No candidate fits" is feedback: the executive reassesses with it and
    the skill policy chooses again, at most `max_preparations` times; then the episode
    ends as a grounding failure with every feedback in its record.
@@ -141,12 +143,14 @@ class Decision:
                                       f"confirmed here; missing: {missing}")  # fmt: skip
         return False
 
-    def _executive(self, terminal: PendingStop | None = None) -> ExecutiveOutcome | None:
-        """Executive rounds at the physical place; None (and the error set) on failure."""
+    def _executive(self, terminal: PendingStop | None = None,
+                   view: Place | None = None) -> ExecutiveOutcome | None:  # fmt: skip
+        """Executive rounds at the physical place (on `view`'s stored views after a
+        Backtrack switch); None (and the error set) on failure."""
         mem, step = self.mem, self.step
         before = mem.task_state.to_dict() if mem.task_state else None
         ex = run_executive(mem, self.place, step.decision, self.reasoner, self.cfg, step,
-                           self.wm, self.probe, terminal)  # fmt: skip
+                           self.wm, self.probe, terminal, view)  # fmt: skip
         step.data.setdefault("task_state_before", before)
         after = mem.task_state.to_dict() if mem.task_state else None
         step.data.update(assessment=ex.assessment, task_state=after)
@@ -173,6 +177,10 @@ class Decision:
                 switches += 1
                 view = stored_place(self.mem, action.anchor_node_id)
                 self._switched(action.anchor_node_id)
+                ex = self._executive(view=view)  # reassess on the anchor's stored views
+                if ex is None:
+                    return
+                assessment, conclusions = ex.assessment, [*conclusions, *ex.conclusions]
                 continue
             feedback = self._carry_out(view, action, choice)
             if feedback is None:

@@ -100,17 +100,21 @@ def _ops_problem(state: TaskState | None, reply: ExecutiveReply, node_id: str) -
 def run_executive(
     mem: EpisodeMemory, place: Place, decision: int, reasoner: Reasoner, cfg: AgentConfig,
     step: StepRecord, wm: WorkingMemory, probe: DecisionProbe,
-    terminal: PendingStop | None = None,
+    terminal: PendingStop | None = None, view: Place | None = None,
 ) -> ExecutiveOutcome:  # fmt: skip
-    """The executive's rounds at `place`, on the decision's `probe` (its rounds left);
-    task-state changes are applied to `mem`.
+    """The executive's rounds at the robot's `place`, on the decision's `probe` (its
+    rounds left); task-state changes are applied to `mem`.
 
     With `terminal`, these rounds are the terminal check of a pending Stop, on the
-    fresh views of `place` (the approach's endpoint)."""
+    fresh views of `place` (the approach's endpoint). With `view`, a visited place
+    switched to by Backtrack, they reassess on its stored views (the robot has not
+    moved: task operations still name `place`)."""
     workspace, out, evidence = probe.workspace, ExecutiveOutcome(), None
-    views, twin = executive_views_twin(mem, place)
+    shown = view or place
+    views, twin = executive_views_twin(mem, shown)
     for _ in range(workspace.rounds_left + 1):
-        ctx = _context(mem, place, views, twin, decision, probe, evidence, cfg, terminal, wm)
+        ctx = _context(mem, shown, views, twin, decision, probe, evidence, cfg, terminal, wm,
+                       view is not None)  # fmt: skip
         probe.calls += 1
         step.data.setdefault("executive_context", []).append(context_size(ctx))
         result = step.calls(reasoner.executive(ctx, make_check(ctx, probe.retriever)))
@@ -148,7 +152,8 @@ def context_size(ctx: ExecutiveContext) -> dict[str, int]:
 
 
 def _context(mem, place, views, twin: PlaceViews, decision, probe: DecisionProbe, evidence,
-             cfg, terminal: PendingStop | None, wm: WorkingMemory) -> ExecutiveContext:  # fmt: skip
+             cfg, terminal: PendingStop | None, wm: WorkingMemory,
+             stored: bool = False) -> ExecutiveContext:  # fmt: skip
     index, workspace, preload = probe.index, probe.workspace, probe.preload
     can = cfg.retrieval and decision > 0 and workspace.rounds_left > 0 and index.retrievable()
     text = preload.text if preload is not None else index.text()
@@ -163,7 +168,7 @@ def _context(mem, place, views, twin: PlaceViews, decision, probe: DecisionProbe
         task_state=mem.task_state, index=index, index_text=text, workspace=workspace,
         evidence=evidence, can_retrieve=can, terminal_check=terminal is not None,
         working_memory=wm, stop_objective=terminal.objective if terminal else None,
-        stop_plan=terminal.plan if terminal else None,
+        stop_plan=terminal.plan if terminal else None, stored=stored,
         approach_frames=frames, inspected_bev=bev, inspected=drawn, preload=preload,
     )  # fmt: skip
 

@@ -120,7 +120,9 @@ class ExecutiveContext:
     `terminal_check` marks the check that opens the decision after a Stop: the views
     are the fresh panorama at the approach's endpoint, `stop_objective` the stopping
     relation the policy stated, `stop_plan` the preceding Stop action's plan (approach
-    and reason), `approach_frames` the frames of the approach move.
+    and reason), `approach_frames` the frames of the approach move. `stored` marks a
+    reassessment after a Backtrack switch: the views and pose are the stored ones of
+    `node_id`, where the robot is not.
     `working_memory` is what happened earlier in this decision.
     """
 
@@ -144,6 +146,7 @@ class ExecutiveContext:
     working_memory: WorkingMemory = field(default_factory=WorkingMemory)
     stop_objective: str | None = None
     stop_plan: str | None = None
+    stored: bool = False  # after a Backtrack switch: `views` are `node_id`'s stored ones
     approach_frames: list[np.ndarray] = field(default_factory=list)
     inspected_bev: np.ndarray | None = None  # the workspace's cumulative BEV, once inspected
     inspected: BevTwin | None = None  # what it draws

@@ -95,7 +95,7 @@ class OpenAIReasoner:
             "goal": ctx.goal,
             "decision": str(ctx.decision),
             "round": str(ctx.round),
-            "place": _place(ctx.node_id, ctx.floor, ctx.pose),
+            "place": _place(ctx.node_id, ctx.floor, ctx.pose, ctx.stored),
             "retrieval": _retrieval(ctx),
             "terminal_check": _terminal(ctx),
             "working_memory": ctx.working_memory.text(),
@@ -233,7 +233,7 @@ def _executive_images(ctx: ExecutiveContext) -> Captioned:
         (f"preloaded memory image {k}", _own_size(image))
         for k, image in enumerate(preloaded, start=1)
     ]
-    images += _views(ctx.node_id, ctx.views, "current view ")
+    images += _views(ctx.node_id, ctx.views, "stored view " if ctx.stored else "current view ")
     images += [(f"approach move frame {k}", f) for k, f in enumerate(ctx.approach_frames, 1)]
     if ctx.inspected_bev is not None:
         images.append((INSPECTED_BEV, _legible(ctx.inspected_bev)))
