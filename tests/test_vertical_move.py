@@ -187,9 +187,9 @@ def _key(monkeypatch):
     monkeypatch.setenv("NAVPROBE_API_KEY", "test-key")
 
 
-def test_the_openai_reasoner_takes_the_stairs(tmp_path, _key):
-    def categories(t: Turn):
-        return {"categories": ["stairs", "bed"]}
+def test_the_openai_reasoner_takes_the_stairs_its_categories_omitted(tmp_path, _key):
+    def categories(t: Turn):  # a model asked for the target's neighbours lists no stairs
+        return {"categories": ["bed", "nightstand"]}
 
     def skill(t: Turn):
         if t.decision == 0 and "Stairs visible: yes" in t.text:
@@ -209,6 +209,10 @@ def test_the_openai_reasoner_takes_the_stairs(tmp_path, _key):
         finally:
             reasoner.close()
         grounding = [t for t in server.of("grounder") if t.decision in (0, None)]
+    initial = read_trace(tmp_path)[0]
+    assert initial["landmark_categories"] == ["bed", "nightstand"]
+    assert initial["detected_categories"] == ["bed", "nightstand", "stairs"]
+    assert "stairs" in steps[0]["detections"]  # the agent detects them for its own skill
     assert steps[0]["action"]["type"] == "VerticalMove"
     assert steps[0]["stair_move"]["outcome"] == "climbed"
     assert steps[1]["floor"] != steps[0]["floor"]

@@ -103,13 +103,15 @@ class NavProbeAgent:
         if cats.ok:
             out.landmark_categories = list(cats.reply.categories)
             if self.detector_factory is not None:
-                mem.detector = self.detector_factory(out.landmark_categories)
+                mem.detector = self.detector_factory(detected_categories(out.landmark_categories))
         state = mem.task_state.to_dict() if mem.task_state else None
         if step.failed_call is not None:
             out.model_failed(step.failed_call)
             step.data["failed_call"] = step.failed_call.error
         step.data.update(step="initial", goal=task.goal,
-                         landmark_categories=out.landmark_categories, task_state=state)  # fmt: skip
+                         landmark_categories=out.landmark_categories,
+                         detected_categories=detected_categories(out.landmark_categories),
+                         task_state=state)  # fmt: skip
         trace.write(step.to_dict())
 
     def _over(self, env: Environment, out: EpisodeOutcome) -> bool:
@@ -159,6 +161,16 @@ class NavProbeAgent:
                          floor=level, detections=[d.category for d in dets],
                          **_place_fields(mem.graph, node))  # fmt: skip
         return Place(node, list(pano.views), dets)
+
+
+SKILL_CATEGORIES = ("stairs",)  # detected in every episode: VerticalMove is grounded on them
+
+
+def detected_categories(chosen: list[str]) -> list[str]:
+    """What the episode's detector looks for: the landmark categories the model chose,
+    and the structural ones the agent's own skills need whatever it chose (a model
+    asked for an ObjectNav target's neighbours rarely lists stairs)."""
+    return list(dict.fromkeys([*chosen, *SKILL_CATEGORIES]))
 
 
 def _place_fields(graph: EpisodicGraph, node_id: str) -> dict:
