@@ -228,3 +228,18 @@ def test_a_torn_last_line_is_skipped(tmp_path):
     (tmp_path / CALL_LOG).write_text('{"id": 0, "role": "ekm"}\n{"id": 1, "ro')
     assert list(read_call_log(tmp_path)) == [0]
     assert read_call_log(tmp_path / "none") == {}
+
+
+def test_every_eval_episode_keeps_its_call_log(tmp_path, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", KEY)
+    out = tmp_path / "eval"
+    with ModelServer(stop_at=1) as server:
+        res = CliRunner().invoke(app, [
+            "eval", "--dataset", "builtin:vln:2", "--runs", "1", "--reasoner", "openai",
+            "--model", MODEL, "--base-url", server.base_url, "--max-decisions", "1",
+            "--resolution", "320x180", "--out", str(out)])  # fmt: skip
+        sent = len(server.requests)
+    assert res.exit_code == 0, res.output
+    logs = sorted(out.glob(f"episodes/**/records/{CALL_LOG}"))
+    assert len(logs) == 2
+    assert sum(len(read_call_log(p.parent)) for p in logs) == sent  # every request, logged

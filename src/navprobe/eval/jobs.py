@@ -158,7 +158,7 @@ def _play(job: EpisodeJob, folder: Path) -> tuple[dict[str, Any], dict[str, Any]
     opts = s.reasoner.model_copy(update={"seed": job.seed})
     weights = Path(s.yolo_weights) if s.yolo_weights else None
     detectors = detector_factory(s.detector, cfg.detector_threshold, job.seed, weights)
-    reasoner = make_reasoner(opts)
+    reasoner = make_reasoner(opts, folder)
     agent = NavProbeAgent(reasoner, cfg, detector_factory=detectors)
     env = _environment(s, cfg.max_actions)
     try:

@@ -26,5 +26,5 @@ def write_episode_site(episode_folder: Path, out: Path | None = None, video: boo
     pics = draw_pictures(episode, out, video)
     link = Path(os.path.relpath(back, out)).as_posix() if back is not None else None
     page = out / PAGE
-    page.write_text(episode_page(episode, pics, link), encoding="utf-8")
+    page.write_text(episode_page(episode, pics, link, out), encoding="utf-8")
     return page
