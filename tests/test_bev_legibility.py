@@ -14,6 +14,7 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
 from navprobe.core.camera import CameraConfig
+from navprobe.core.observation import View
 from navprobe.drawing.marks import (
     SquareMark,
     circle_rect,
@@ -28,10 +29,14 @@ from navprobe.mapping.overlays import (
     BEV_LABEL_SCALE,
     BEV_LONG_SIDE_MAX_PX,
     BEV_SHORT_SIDE_PX,
+    NODE_FILL,
+    SENT_WIDTH_PX,
+    draw_views,
 )
 from navprobe.perception.detector import SensorDetector
 from navprobe.reasoning.backend import OpenAIBackend
 from navprobe.reasoning.config import BackendConfig, RoleConfig
+from navprobe.reasoning.messages import encode_image
 from navprobe.reasoning.openai_reasoner import OpenAIReasoner
 from navprobe.reasoning.roles import ROLES
 from navprobe.sim.episodes import iter_episodes
@@ -54,6 +59,26 @@ def test_node_labels_are_at_least_14_px_tall():
     img = np.full((60, 160, 3), 255, np.uint8)
     labelled_square(img, (20, 30), "n12", half=9, fill=(40, 90, 230), scale=BEV_LABEL_SCALE)
     assert _ink_height(img[:, 32:], (40, 90, 230)) >= BEV_LABEL_MIN_PX
+
+
+@pytest.mark.parametrize("width", [640, 960, 1280])
+def test_visited_place_markers_are_at_least_14_px_tall_as_the_model_receives_them(width):
+    height = width * 9 // 16
+    k = np.array([[width / 2, 0, width / 2], [0, width / 2, height / 2], [0, 0, 1]], float)
+    view = View(np.full((height, width, 3), 200, np.uint8), np.full((height, width), 5.0,
+                np.float32), k, np.eye(4))  # fmt: skip
+    point = (0.0, -0.5, -3.0)  # 3 m ahead of the camera (looking along -z), below it
+    drawn = draw_views([view], [], {"n12": point})[0]
+    jpeg = encode_image(drawn).jpeg
+    sent = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+    assert sent.shape[1] == SENT_WIDTH_PX  # what the backend sends at its default size
+    mask = np.all(np.abs(sent.astype(int) - NODE_FILL) < 60, axis=2)
+    cols = np.flatnonzero(mask.any(axis=0))
+    u = cols[0]  # the square's left edge: the square, then a gap, then the label
+    gap = next(c for c in range(u, sent.shape[1]) if not mask[:, c].any())
+    square, label = sent[:, u:gap], sent[:, gap:]
+    assert _ink_height(square, NODE_FILL) >= 14 and gap - u >= 14
+    assert _ink_height(label, NODE_FILL) >= 14
 
 
 def _overlap(a, b) -> bool:

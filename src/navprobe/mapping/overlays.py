@@ -42,6 +42,12 @@ MIN_CIRCLE_PX = 8
 BEV_CIRCLE_PX = 18  # on the scaled BEV
 BEV_LABEL_SCALE = 0.7  # font scale of node and landmark labels on the scaled BEV
 BEV_LABEL_MIN_PX = 14
+# Visited-place markers on a view, sized for the view as a model receives it: the
+# backend shrinks a view to at most SENT_WIDTH_PX wide (its default image_max_size), so
+# a marker drawn on a wider view is drawn larger by width / SENT_WIDTH_PX, keeping its
+# square and its label at least 14 px tall after the shrink.
+SENT_WIDTH_PX = 640
+PLACE_MARK_HALF_PX, PLACE_MARK_SCALE = 8, BEV_LABEL_SCALE  # at SENT_WIDTH_PX: a 17 px square
 BEV_SHORT_SIDE_PX, BEV_LONG_SIDE_MAX_PX, BEV_MARGIN_M = 520, 1024, 1.5
 NODE_FILL, LANDMARK_FILL, TRAIL = (40, 90, 230), (230, 120, 20), (120, 160, 255)
 
@@ -88,6 +94,13 @@ def circle_radius(width: int) -> int:
     return max(MIN_CIRCLE_PX, round(VIEW_CIRCLE_PX * width / 960))
 
 
+def place_mark_size(width: int) -> tuple[int, float]:
+    """A visited-place marker's square half side (pixels) and label font scale on a
+    view `width` pixels wide (`SENT_WIDTH_PX`)."""
+    grow = max(1.0, width / SENT_WIDTH_PX)
+    return round(PLACE_MARK_HALF_PX * grow), PLACE_MARK_SCALE * grow
+
+
 def draw_views(
     views: Sequence[View], candidates: Sequence[Candidate],
     visited_nodes: Mapping[str, Sequence[float]] | None = None,
@@ -107,7 +120,8 @@ def draw_views(
         ids = list(nodes)
         for k, img in enumerate(images):
             for n in np.flatnonzero(seen[k]):
-                labelled_square(img, pixels[k, n], str(ids[n]), fill=NODE_FILL, scale=0.55)
+                half, scale = place_mark_size(img.shape[1])
+                labelled_square(img, pixels[k, n], str(ids[n]), half, NODE_FILL, scale)
     for c in candidates:
         for k, uv in c.pixels.items():
             numbered_circle(images[k], uv, c.label, radius=circle_radius(views[k].size[0]))
