@@ -57,6 +57,7 @@ def _sent(batch) -> list[np.ndarray]:
         preload=None,
         node_id="n0",
         views=views,
+        stored=False,
         approach_frames=[],
         inspected_bev=None,
     )
