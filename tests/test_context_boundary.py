@@ -231,7 +231,6 @@ def coverage_problems(role: str, ctx: Any) -> list[str]:
                 problems.append(f"candidate {c.label}")
     elif isinstance(ctx, EkmContext):
         problems += [f"retrieved {r}" for r in ctx.retrieved if not _has(ctx.text, r)]
-        problems += [f"record {f.ref}" for f in ctx.records if f.text() not in ctx.text]
         for ref, items in ctx.known.items():
             problems += [f"knowledge {k.knowledge_id} of {ref}" for k in items
                          if f"[{k.knowledge_id}] {k.content}" not in ctx.text]  # fmt: skip

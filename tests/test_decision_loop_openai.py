@@ -230,6 +230,9 @@ def test_one_retrieval_budget_per_decision_and_the_ekm_once_at_its_end(tmp_path)
     ekm = [i for i, t in enumerate(rest) if t.role == "ekm"]
     last = max(i for i, t in enumerate(rest) if t.role in ("skill_policy", "grounder"))
     assert len(ekm) == 1 and ekm[0] > last  # once, after the decision's last choice
+    consolidation = rest[ekm[0]]
+    assert "round 1: query:" in consolidation.text and "round 2: query:" in consolidation.text
+    assert "image_url" not in str(consolidation.body) and "records:" not in consolidation.text
     assert steps[1]["preparations"] == 1 and len(steps[1]["retrieval_rounds"]) == 2
 
 

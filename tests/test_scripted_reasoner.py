@@ -31,7 +31,7 @@ from navprobe.mapping.fss import Candidate, sample_candidates
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.overlays import BevTwin
 from navprobe.memory.ekm import apply_operations
-from navprobe.memory.evidence_records import landmark_record, path_points
+from navprobe.memory.evidence_records import path_points
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.index import build_index
 from navprobe.memory.knowledge import EntityKnowledge
@@ -194,10 +194,8 @@ def route_state(text: str = ROUTE) -> TaskState:
 def run_rounds(w: World, node: str, state: TaskState | None, **kw):
     """Executive rounds the way the agent runs them: apply each reply's ops, serve its
     retrieval with the real `Retriever`, give the batch and the cumulative BEV of what
-    was inspected to the next round. The workspace's `records` (a test attribute) keep
-    every record retrieved, as the agent hands them to the EKM."""
+    was inspected to the next round."""
     ws, retriever, evidence, replies = Workspace(), w.retriever(node), None, []
-    ws.records = []
     for rnd in range(5):
         inspected = ws.bev(w.graph, retriever.bev)[1] if ws.inspected else None
         ctx = replace(w.executive(node, state, workspace=ws, **kw), round=rnd, evidence=evidence,
@@ -212,7 +210,6 @@ def run_rounds(w: World, node: str, state: TaskState | None, **kw):
         if reply.retrieval is None:
             return replies, ws
         evidence = ws.probe(retriever, reply.retrieval)
-        ws.records += evidence.facts
     raise AssertionError("the executive kept retrieving")
 
 
@@ -511,7 +508,7 @@ def test_no_task_state_reuses_consolidated_moves_instead_of_retrieving_them(view
     node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
     _, ws = run_rounds(w, node, None)
     known = {r: w.knowledge.items(r) for r in ws.inspected}
-    ctx = EkmContext(node, "", list(ws.inspected), ws, tuple(ws.records), known)
+    ctx = EkmContext(node, "", list(ws.inspected), ws, known)
     reply = ok(REASONER.ekm(ctx, permissive), "ekm")
     assert {op.ref for op in reply.ops} == {"e0", "landmark_0"}
     assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
@@ -616,23 +613,23 @@ def test_ekm_adds_facts_on_retrieved_refs_skips_duplicates_and_updates(views):
     node = w.move(0, -4, [det("sofa", 1.2, -2.5, view=3)])
     _, ws = run_rounds(w, node, route_state())
 
-    def consolidate(records) -> list:
+    def consolidate() -> list:
         known = {r: w.knowledge.items(r) for r in ws.inspected}
-        ctx = EkmContext(node, "", list(ws.inspected), ws, tuple(records), known)
+        ctx = EkmContext(node, "", list(ws.inspected), ws, known)
         reply = ok(REASONER.ekm(ctx, permissive), "ekm")
         assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
         return reply.ops
 
-    ops = consolidate(ws.records)
+    ops = consolidate()  # from the conclusions alone: the EKM sees no records
     assert [(op.op, op.ref) for op in ops] == [("add", "e0"), ("add", "landmark_0")]
     assert ops[0].content == ("move n0->n1: went straight on (+0 deg from n0's heading), 4.0 m, "
                               "from (0.0, 0.0) to (0.0, -4.0)")  # fmt: skip
     assert ops[1].content == "position (x, z) m: (1.2, -2.5)"
-    assert consolidate(ws.records) == []  # a duplicate is not added twice
-    w.graph.add_place(views, w.graph.nodes[node].pose, [det("sofa", 2.0, -2.5)])  # re-estimated
-    records = [landmark_record(w.graph.landmarks["landmark_0"]) if r.ref == "landmark_0" else r
-               for r in ws.records]  # fmt: skip
-    (op,) = consolidate(records)
+    assert consolidate() == []  # a duplicate is not added twice
+    said = ws.rounds[0].conclusion
+    assert "landmark_0: sofa at (1.2, -2.5)" in said
+    ws.rounds[0].conclusion = said.replace("at (1.2, -2.5)", "at (1.6, -2.5)")  # re-estimated
+    (op,) = consolidate()
     assert op.op == "update" and op.content == "position (x, z) m: (1.6, -2.5)"
 
 
@@ -642,7 +639,7 @@ def test_consolidated_facts_are_reused_from_the_index_instead_of_retrieving(view
     node = w.move(0, -4, [det("sofa", 1.2, -2.0, view=3)])
     _, ws = run_rounds(w, node, route_state())
     known = {r: w.knowledge.items(r) for r in ws.inspected}
-    ctx = EkmContext(node, "", list(ws.inspected), ws, tuple(ws.records), known)
+    ctx = EkmContext(node, "", list(ws.inspected), ws, known)
     reply = ok(REASONER.ekm(ctx, permissive), "ekm")
     assert apply_operations(w.knowledge, reply.ops, ws.inspected, node).ok
     later = w.move(0, -6)  # the sofa is out of sight now

@@ -44,19 +44,14 @@ class Bev(NamedTuple):
 
 
 def consolidate(mem: EpisodeMemory, node_id: str, reasoner: Reasoner, step: StepRecord,
-                ws: Workspace, records: Sequence = ()) -> None:  # fmt: skip
+                ws: Workspace) -> None:  # fmt: skip
     """EKM once at the end of a decision with retrieval: knowledge ops on the refs its
-    workspace `ws` retrieved; `records` are the records the decision retrieved (shown
-    to the EKM in its text)."""
+    workspace `ws` retrieved, from the rounds' conclusions (text only)."""
     if not ws.rounds:
         return
     retrieved = list(ws.inspected)
-    text = ekm_context(ws, mem.knowledge)
-    records = tuple(dict.fromkeys(records))
-    if records:
-        text += "\nretrieved records:\n" + "\n".join(r.text() for r in records)
     known = {ref: mem.knowledge.items(ref) for ref in retrieved}
-    ctx = EkmContext(node_id, text, retrieved, ws, records, known)
+    ctx = EkmContext(node_id, ekm_context(ws, mem.knowledge), retrieved, ws, known)
 
     def check(reply: EkmReply) -> str | None:
         trial = mem.knowledge.copy()

@@ -92,7 +92,7 @@ class Decision:
                 self._act(ex.assessment, list(ex.conclusions))
             if self.cfg.ekm and not self.ending.stopped and self.ending.ended_by is None:
                 consolidate(self.mem, self.place.node_id, self.reasoner, self.step,
-                            self.probe.workspace, self.probe.records)  # fmt: skip
+                            self.probe.workspace)  # fmt: skip
         finally:
             self.step.data["working_memory"] = self.wm.to_list()
         return self.ending

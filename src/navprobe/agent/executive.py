@@ -51,7 +51,6 @@ class DecisionProbe:
     workspace: Workspace
     preload: FullGraphContext | None = None
     calls: int = 0
-    records: list = field(default_factory=list)  # every record retrieved (for the EKM)
 
     @classmethod
     def open(cls, mem: EpisodeMemory, place: Place, cfg: AgentConfig) -> DecisionProbe:
@@ -126,7 +125,6 @@ def run_executive(
         if reply.retrieval is None or not ctx.can_retrieve:
             break
         evidence = workspace.probe(probe.retriever, reply.retrieval)
-        probe.records += evidence.facts
         refs = ", ".join(f"{ref}.{'/'.join(fields)}" for ref, fields in evidence.items)
         wm.add("retrieval", f"asked: {evidence.query} ({refs or 'nothing rendered'})")
         step.retrieval_rounds.append({

@@ -36,7 +36,6 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import Detection
 from navprobe.mapping.fss import Candidate
 from navprobe.mapping.overlays import BevTwin
-from navprobe.memory.evidence_records import Record
 from navprobe.memory.index import MemoryIndex
 from navprobe.memory.knowledge import KnowledgeItem
 from navprobe.memory.retrieval import EvidenceBatch, FullGraphContext, Workspace
@@ -155,15 +154,16 @@ class ExecutiveContext:
 
 @dataclass
 class EkmContext:
-    """Consolidation after a decision with retrieval: text only. Beside it, the refs it
-    may change, the workspace its rounds are rendered from, the records retrieved in the
-    decision and the knowledge items of the retrieved refs (all rendered in `text`)."""
+    """Consolidation at the end of a decision with retrieval: text only, the decision's
+    rounds (query, items, conclusion), task-state updates and the retrieved refs'
+    knowledge, no raw records or images. Beside it, the refs it may change, the
+    workspace its rounds are rendered from and the knowledge items of the retrieved
+    refs (all rendered in `text`)."""
 
     node_id: str
     text: str
     retrieved: list[str]
     workspace: Workspace
-    records: tuple[Record, ...] = ()
     known: dict[str, tuple[KnowledgeItem, ...]] = field(default_factory=dict)
 
 

@@ -1,35 +1,36 @@
 """Consolidation: reusable, entity-local facts about the refs a conclusion relied on,
-from the records retrieved in the decision (the EKM's context shows them).
+read from the decision's retrieval conclusions (the EKM is shown no raw records or
+images, as the authors' EKM: only the rounds, the task-state updates and the knowledge
+already held).
 
-Each fact has a fixed opening per entity (its key): a fact whose key the entity already
-holds with other words updates that item (a later conclusion revised it); an identical
-fact is skipped. The facts are those the scripted executive reads back from the index
-(`known`): a landmark's position, a move's turn, length and ends, a place's room guess;
-so a later decision reuses them instead of retrieving again.
+The facts are those the scripted executive's conclusions state (`evidence.fact_texts`)
+and reads back from the index (`known`): a landmark's position, a move's turn, length
+and ends, a place's room guess; so a later decision reuses them instead of retrieving
+again. Each fact has a fixed opening per entity (its key): a fact whose key the entity
+already holds with other words updates that item (a later conclusion revised it); an
+identical fact is skipped.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 
+from navprobe.core.geometry import Pose
 from navprobe.memory.ekm import AddOp, EkmOperation, UpdateOp
-from navprobe.memory.evidence_records import (
-    EdgeRecord,
-    LandmarkRecord,
-    NodeDetectionsRecord,
-    Record,
-    fmt_xz,
-)
+from navprobe.memory.evidence_records import fmt_xz
 from navprobe.memory.knowledge import KnowledgeItem
 from navprobe.reasoning.contexts import EkmContext
 from navprobe.reasoning.roles import EkmReply
 from navprobe.reasoning.scripted.config import ScriptedConfig
-from navprobe.reasoning.scripted.known import POSITION_KEY, fmt_position
-from navprobe.reasoning.scripted.rooms import guess_room
+from navprobe.reasoning.scripted.known import POSITION_KEY
+from navprobe.reasoning.scripted.rooms import ROOM_INDICATORS, guess_room, pretty
 from navprobe.reasoning.scripted.spatial import side, travel_yaw, turn_deg
 
 Fact = tuple[str, str]  # (key, content)
+_NUM = r"(-?\d+(?:\.\d+)?)"
+_XZ = rf"\({_NUM}, {_NUM}\)"
 
 
 def consolidate(ctx: EkmContext, cfg: ScriptedConfig) -> EkmReply:
@@ -42,41 +43,47 @@ def consolidate(ctx: EkmContext, cfg: ScriptedConfig) -> EkmReply:
             if ref in done or ref not in ctx.retrieved or not named:
                 continue
             done.add(ref)
-            fact = entity_fact(ctx.records, ref, cfg)
+            fact = entity_fact(rnd.conclusion, ref, cfg)
             op = _operation(ctx.known, ref, fact) if fact else None
             ops += [op] if op else []
     return EkmReply(ops=ops)
 
 
-def entity_fact(records: Sequence[Record], ref: str, cfg: ScriptedConfig) -> Fact | None:
-    """The reusable fact the retrieved records support about one entity."""
-    mine = [r for r in records if r.ref == ref]
-    for r in mine:
-        if isinstance(r, LandmarkRecord):
-            return POSITION_KEY, fmt_position(r.position)
-        if isinstance(r, EdgeRecord):
-            return _edge_fact(r, cfg)
-    for r in mine:
-        if isinstance(r, NodeDetectionsRecord):
-            near = [d.category for d in r.detections if d.distance <= cfg.room_radius_m]
-            return "room guess:", f"room guess: {guess_room(near).text()}"
+def entity_fact(conclusion: str, ref: str, cfg: ScriptedConfig) -> Fact | None:
+    """The reusable fact a conclusion states about one entity: a landmark's position, a
+    move's way, a place's room guess from what it detected nearby."""
+    at = rf"(?<![\w]){re.escape(ref)}: "
+    if m := re.search(rf"{at}[\w ]+? at {_XZ}", conclusion):
+        return POSITION_KEY, f"{POSITION_KEY} ({m[1]}, {m[2]})"
+    move = (rf"{at}(n\d+)->(n\d+) (\w+), {_NUM} m, heading {_NUM} -> {_NUM} deg, "
+            rf"from {_XZ} to {_XZ}")  # fmt: skip
+    if m := re.search(move, conclusion):
+        return _edge_fact(m, cfg)
+    if m := re.search(rf"{at}detected ([^;(]*)", conclusion):
+        seen = re.findall(rf"([a-z][a-z ]*?) {_NUM} m", m[1])
+        names = {pretty(c): c for objects in ROOM_INDICATORS.values() for c in objects}
+        near = [names[n] for n, d in seen if n in names and float(d) <= cfg.room_radius_m]
+        return "room guess:", f"room guess: {guess_room(near).text()}"
     return None
 
 
-def _edge_fact(e: EdgeRecord, cfg: ScriptedConfig) -> Fact:
-    deg = turn_deg(e.start.yaw, travel_yaw((e.start, e.end)))
+def _edge_fact(m: re.Match, cfg: ScriptedConfig) -> Fact:
+    source, target, relation, length = m[1], m[2], m[3], float(m[4])
+    start = Pose((float(m[7]), 0.0, float(m[8])), math.radians(float(m[5])))
+    end = Pose((float(m[9]), 0.0, float(m[10])), math.radians(float(m[6])))
+    deg = turn_deg(start.yaw, travel_yaw((start, end)))
     tol = cfg.turn_tolerance_deg
-    if e.relation != "move":
-        how = f"went {e.relation.removeprefix('stairs_')} the stairs"
+    if relation != "move":
+        how = f"went {relation.removeprefix('stairs_')} the stairs"
     elif abs(deg) <= tol:
         how = "went straight on"
     elif abs(deg) < 180 - tol:
         how = f"turned {side(deg)}"
     else:
         how = "turned back"
-    key = f"move {e.source}->{e.target}:"
-    return key, (f"{key} {how} ({deg:+.0f} deg from {e.source}'s heading), {e.length:.1f} m, "
-                 f"from {fmt_xz(e.start.position)} to {fmt_xz(e.end.position)}")  # fmt: skip
+    key = f"move {source}->{target}:"
+    return key, (f"{key} {how} ({deg:+.0f} deg from {source}'s heading), {length:.1f} m, "
+                 f"from {fmt_xz(start.position)} to {fmt_xz(end.position)}")  # fmt: skip
 
 
 def _operation(known: Mapping[str, Sequence[KnowledgeItem]], ref: str,

@@ -10,6 +10,7 @@ from navprobe.memory.evidence_records import (
     LandmarkRecord,
     NodeDetectionsRecord,
     NodeRecord,
+    fmt_xz,
 )
 from navprobe.memory.retrieval import EvidenceBatch
 from navprobe.reasoning.scripted.rooms import pretty
@@ -27,7 +28,8 @@ def fact_texts(batch: EvidenceBatch | None) -> list[str]:
         elif isinstance(r, EdgeRecord):
             a, b = (round(math.degrees(p.yaw)) for p in (r.start, r.end))
             lines.append(f"{r.ref}: {r.source}->{r.target} {r.relation}, {r.length:.1f} m, "
-                         f"heading {a} -> {b} deg")  # fmt: skip
+                         f"heading {a} -> {b} deg, from {fmt_xz(r.start.position)} to "
+                         f"{fmt_xz(r.end.position)}")  # fmt: skip
         elif isinstance(r, NodeDetectionsRecord):
             seen = ", ".join(f"{pretty(d.category)} {d.distance:.1f} m" for d in r.detections)
             lines.append(f"{r.ref}: detected {seen or 'nothing'}")
