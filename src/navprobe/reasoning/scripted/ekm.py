@@ -43,10 +43,16 @@ def consolidate(ctx: EkmContext, cfg: ScriptedConfig) -> EkmReply:
             if ref in done or ref not in ctx.retrieved or not named:
                 continue
             done.add(ref)
-            fact = entity_fact(rnd.conclusion, ref, cfg)
+            fact = next(filter(None, (entity_fact(c, ref, cfg) for c in _naming(ctx, ref))), None)
             op = _operation(ctx.known, ref, fact) if fact else None
             ops += [op] if op else []
     return EkmReply(ops=ops)
+
+
+def _naming(ctx: EkmContext, ref: str) -> list[str]:
+    """The conclusions of the decision's rounds that retrieved `ref`, in order."""
+    return [r.conclusion for r in ctx.workspace.rounds
+            if r.conclusion and any(i == ref for i, _ in r.items)]  # fmt: skip
 
 
 def entity_fact(conclusion: str, ref: str, cfg: ScriptedConfig) -> Fact | None:
