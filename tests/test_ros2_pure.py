@@ -1,12 +1,14 @@
 """The ROS 2 robot backend's pure parts, without ROS: image and camera_info conversion,
-TF to the Habitat frame, safety checks, goal running and the backend's bookkeeping
-driven through small fakes of its own interfaces (not of ROS), the settings, and the
-folder's syntax and imports under Python 3.8. `node` and `__main__`'s serving need
-rclpy, tf2_ros and Nav2, which this machine has not: they are only compiled here."""
+TF to the Habitat frame, safety checks (with the clock they used), goal running, the
+backend's bookkeeping and stopping at shutdown, driven through small fakes of its own
+interfaces (not of ROS), the settings and command line, and the folder's syntax and
+imports under Python 3.8. `node` and `__main__`'s serving need rclpy, tf2_ros and Nav2,
+which this machine has not: test_ros2_session.py runs them against a fake rclpy."""
 
 from __future__ import annotations
 
 import math
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -16,12 +18,13 @@ import numpy as np
 import pytest
 
 from navprobe_envkit.habitat import frames
-from navprobe_envkit.ros2 import actions, config, convert, safety, tf_pose
+from navprobe_envkit.ros2 import actions, config, convert, safety, stopping, tf_pose
+from navprobe_envkit.ros2.__main__ import split_ros_args
 from navprobe_envkit.ros2.backend import EpisodeOver, MoveTracker, RobotBackend
 from py38 import PY38_VENV, compiles_under_py38
 
 FOLDER = Path(__file__).resolve().parents[1] / "src" / "navprobe_envkit" / "ros2"
-PURE = ("config", "convert", "tf_pose", "safety", "actions", "backend")
+PURE = ("config", "convert", "tf_pose", "safety", "actions", "backend", "stopping")
 
 
 # -- frames --------------------------------------------------------------------------------
@@ -224,6 +227,23 @@ def test_stale_or_missing_data_is_a_clear_error():
         safety.check_fresh("rgb image", 8.8, 10.0, 0.5)
     with pytest.raises(safety.StaleData, match="no TF map -> base_link received yet"):
         safety.check_fresh("TF map -> base_link", None, 10.0, 0.5)
+
+
+def test_a_wall_vs_sim_time_age_names_the_clock_and_the_flag():
+    wall, sim = 1.7e9, 120.0
+    # Gazebo stamps (sim time) read on the system clock: 1.7e9 s old.
+    with pytest.raises(safety.StaleData) as e:
+        safety.check_fresh("rgb image", sim, wall, 0.5)
+    assert "by the node's system clock" in str(e.value) and "--use-sim-time" in str(e.value)
+    # An ordinary stale frame does not suggest sim time.
+    with pytest.raises(safety.StaleData, match="system clock: check that it is still"):
+        safety.check_fresh("rgb image", wall - 2.0, wall, 0.5)
+    # On sim time: fresh by the sim clock, stale by it, and wall stamps far ahead of it.
+    safety.check_fresh("rgb image", sim - 0.2, sim, 0.5, sim_time=True)
+    with pytest.raises(safety.StaleData, match=r"1.00 s old .* by the node's sim time \(/clock\)"):
+        safety.check_fresh("rgb image", sim - 1.0, sim, 0.5, sim_time=True)
+    with pytest.raises(safety.StaleData, match=r"ahead of the node's sim time.*drop --use-sim"):
+        safety.check_fresh("rgb image", wall, sim, 0.5, sim_time=True)
 
 
 def test_deadline_on_an_injected_clock():
@@ -477,6 +497,108 @@ def test_move_tracker_caps_actions_and_counts_a_remainder():
     assert short.actions == 1 and short.frames == []
 
 
+# -- stopping at shutdown ------------------------------------------------------------------
+class FakeGoal:
+    """`stopping.Cancellable`: a goal that ends `confirm_after` polls after its cancel
+    (never if None); `accept_after` polls before its server accepts it."""
+
+    def __init__(self, events: list, active: bool = True, confirm_after: int | None = 2,
+                 refuse: bool = False, accept_after: int = 0) -> None:  # fmt: skip
+        self.name, self.events, self.running = "navigate_to_pose", events, active
+        self.confirm_after, self.refuse, self.accept_after = confirm_after, refuse, accept_after
+        self.cancelled, self.polls = False, 0
+
+    def active(self) -> bool:
+        self.polls += 1
+        if self.cancelled and self.confirm_after is not None and not self.refuse:
+            self.confirm_after -= 1
+            if self.confirm_after < 0 and self.running:
+                self.running = False
+                self.events.append("ended canceled")
+        return self.running
+
+    def cancel(self) -> None:
+        if self.polls <= self.accept_after or self.cancelled:
+            return  # not accepted yet, or already asked
+        self.cancelled = True
+        self.events.append("cancel")
+
+    def refused(self) -> bool:
+        return self.refuse and self.cancelled
+
+    def status(self) -> str:
+        return actions.ACTIVE if self.running else actions.CANCELED
+
+
+class ZeroVelocity:
+    def __init__(self, events: list) -> None:
+        self.events = events
+
+    def send(self, angular_z: float) -> None:
+        self.events.append(f"velocity {angular_z:g}")
+
+
+def _stop(goals, velocity=None, timeout_s=5.0):
+    clock = FakeClock()
+    return stopping.stop_robot(goals, velocity, timeout_s, clock, clock.sleep), clock
+
+
+def test_stop_cancels_waits_for_the_end_then_zeroes_the_velocity():
+    events: list = []
+    report, _ = _stop([FakeGoal(events)], ZeroVelocity(events))
+    assert events == ["cancel", "ended canceled", "velocity 0"]
+    assert report.confirmed
+    assert report.line == ("goal cancelled, confirmed (navigate_to_pose ended canceled); zero "
+                           "velocity sent")  # fmt: skip
+    report, _ = _stop([FakeGoal(events, active=False)])
+    assert report == stopping.StopReport("no goal active", True)
+
+
+def test_a_goal_still_being_accepted_is_cancelled_once_accepted():
+    events: list = []
+    goal = FakeGoal(events, accept_after=3)
+    report, _ = _stop([goal])
+    assert report.confirmed and events == ["cancel", "ended canceled"] and goal.polls > 3
+
+
+def test_stop_reports_a_cancel_never_confirmed_or_refused():
+    events: list = []
+    report, clock = _stop([FakeGoal(events, confirm_after=None)], timeout_s=5.0)
+    assert not report.confirmed and 105.0 <= clock.t < 105.1  # waited the 5 s, no more
+    assert report.line == ("cancel not confirmed within 5 s (navigate_to_pose still active): "
+                           "check the robot")  # fmt: skip
+    report, clock = _stop([FakeGoal(events, refuse=True)], ZeroVelocity(events))
+    assert not report.confirmed and clock.t < 100.1 and events[-1] == "velocity 0"
+    assert report.line == ("navigate_to_pose refused the cancel; zero velocity sent: check "
+                           "the robot")  # fmt: skip
+
+
+def test_the_first_signal_unwinds_later_ones_never_interrupt_the_stop(capsys):
+    before = signal.getsignal(signal.SIGINT)
+    with stopping.StopSignals() as signals:
+        with pytest.raises(stopping.StopRequested) as e:
+            signal.raise_signal(signal.SIGTERM)
+        assert e.value.signal_name == "SIGTERM" and isinstance(e.value, KeyboardInterrupt)
+        signal.raise_signal(signal.SIGINT)  # while stopping: a line, no exception
+        assert signals.received == ["SIGTERM", "SIGINT"]
+    assert "SIGINT: already stopping the robot" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGINT) is before
+    with stopping.StopSignals() as signals:
+        signals.hold()  # stopping for another reason: even the first signal is only noted
+        signal.raise_signal(signal.SIGINT)
+    assert signals.received == ["SIGINT"]
+
+
+def test_ros_arguments_are_split_off_for_rclpy():
+    argv = ["--config", "r.yaml", "--ros-args", "-p", "use_sim_time:=true", "-r", "__ns:=/r1",
+            "--", "--port", "7101", "--ros-args", "--log-level", "debug"]  # fmt: skip
+    ours, ros = split_ros_args(argv)
+    assert ours == ["--config", "r.yaml", "--port", "7101"]
+    assert ros == ["--ros-args", "-p", "use_sim_time:=true", "-r", "__ns:=/r1",
+                   "--ros-args", "--log-level", "debug"]  # fmt: skip
+    assert split_ros_args(["--config", "r.yaml"]) == (["--config", "r.yaml"], [])
+
+
 # -- settings ------------------------------------------------------------------------------
 def test_settings_from_yaml_with_overrides(tmp_path):
     path = tmp_path / "robot.yaml"
@@ -485,6 +607,22 @@ def test_settings_from_yaml_with_overrides(tmp_path):
     assert cfg.rgb_topic == "/front/rgb" and cfg.max_goal_distance == 3.0
     assert cfg.turn_with == "velocity" and cfg.max_image_age_s == 1.5
     assert cfg.base_frame == "base_footprint" and cfg.map_frame == "map"
+
+
+def test_sim_time_is_a_setting_and_a_boolean_override(tmp_path):
+    path = tmp_path / "robot.yaml"
+    path.write_text("use_sim_time: true\n")
+    assert config.load_config(str(path)).use_sim_time is True
+    path.write_text("{}")
+    cfg = config.load_config(str(path))
+    assert cfg.use_sim_time is False and cfg.cancel_wait_s == 5.0
+    assert config.load_config(str(path), ["use_sim_time=false"]).use_sim_time is False
+    assert config.load_config(str(path), ["use_sim_time=True"]).use_sim_time is True
+    with pytest.raises(ValueError, match="use_sim_time='sim': expected true or false"):
+        config.load_config(str(path), ["use_sim_time=sim"])
+    path.write_text("use_sim_time: 1\n")
+    with pytest.raises(ValueError, match="use_sim_time must be a bool"):
+        config.load_config(str(path))
 
 
 def test_bad_settings_are_one_line_errors_naming_the_file(tmp_path):

@@ -1,6 +1,7 @@
 """The robot server's settings: topics, frames, safety radii, ages and time-outs.
 
-Units: metres, seconds, radians per second. Frames follow REP 105 (`map`, the robot's
+Units: metres, seconds, radians per second; times are on the node's ROS clock (system
+time, or the simulator's /clock with `use_sim_time`). Frames follow REP 105 (`map`, the robot's
 base frame); the camera frame is an optical frame (x right, y down, z forward). Read
 from a YAML (or JSON) file, then `KEY=VALUE` overrides from the command line.
 """
@@ -14,6 +15,7 @@ from typing import Any, Iterable
 
 TURN_MODES = ("auto", "spin", "velocity")
 INTRINSICS = ("k", "p")
+BOOLEANS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,8 @@ class RobotConfig:
     frame_every: int = 2  # actions between the RGB frames a move_to records
     poll_s: float = 0.05  # s between checks of a running goal
     max_actions: int = 500  # episode budget when the episode gives none
+    use_sim_time: bool = False  # the node's clock follows /clock (Gazebo, Isaac Sim)
+    cancel_wait_s: float = 5.0  # s: at shutdown, waiting for Nav2 to confirm a cancel
 
     def __post_init__(self) -> None:
         if self.turn_with not in TURN_MODES:
@@ -64,7 +68,7 @@ class RobotConfig:
             raise ValueError("depth range must satisfy 0 < min_depth < max_depth")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, (int, float)) and value <= 0:
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and value <= 0:
                 raise ValueError(f"{f.name} must be positive, got {value}")
 
 
@@ -119,6 +123,10 @@ def _parse(key: str, text: str) -> Any:
     default = _FIELDS[key].default if key in _FIELDS else ""
     if isinstance(default, str):
         return text
+    if isinstance(default, bool):
+        if text.lower() not in BOOLEANS:
+            raise ValueError(f"{key}={text!r}: expected true or false")
+        return BOOLEANS[text.lower()]
     try:
         return type(default)(text)
     except ValueError:

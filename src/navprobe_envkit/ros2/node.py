@@ -2,22 +2,26 @@
 
 NEEDS a ROS 2 installation (rclpy, tf2_ros, sensor_msgs, geometry_msgs, action_msgs,
 nav2_msgs) and a running Nav2 stack; NOT RUN on the machine it was written on (no ROS 2
-there). Only the pure modules it calls (`convert`, `tf_pose`, `safety`, `actions`,
-`backend`) are tested. Imported only when serving (`python -m navprobe_envkit.ros2`).
+there). The pure modules it calls (`convert`, `tf_pose`, `safety`, `actions`, `backend`,
+`stopping`) are tested; this module only against a fake rclpy (tests/test_ros2_session.py).
+Imported only when serving (`python -m navprobe_envkit.ros2`).
 
 It subscribes to the RGB, depth and camera_info topics (sensor-data QoS), keeps a TF
 buffer, and holds action clients for Nav2's NavigateToPose (goal: ``pose``, a
 PoseStamped in the map frame, and ``behavior_tree``) and Spin (``target_yaw``, a
 relative turn in radians, and ``time_allowance``, a Duration); without a Spin server it
 turns with Twist messages on ``cmd_vel_topic``. A MultiThreadedExecutor spins in a
-background thread while the server's thread waits on the futures.
+background thread while the server's thread waits on the futures. rclpy starts without
+its signal handlers and the node's clock is sim time with `use_sim_time` (see
+`stopping` and `sim_time_overrides`).
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import rclpy
@@ -25,11 +29,13 @@ import rclpy.duration
 import rclpy.time
 import tf2_ros
 from action_msgs.msg import GoalStatus
+from action_msgs.srv import CancelGoal
 from geometry_msgs.msg import PoseStamped, Twist
 from nav2_msgs.action import NavigateToPose, Spin
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -37,12 +43,18 @@ from navprobe_envkit.ros2 import actions, convert, tf_pose
 from navprobe_envkit.ros2.backend import ActionFailed, RobotBackend
 from navprobe_envkit.ros2.config import RobotConfig
 from navprobe_envkit.ros2.safety import ActionTimeout, StaleData, check_fresh
+from navprobe_envkit.ros2.stopping import StopReport, stop_robot
+
+try:  # Humble and later
+    from rclpy.signals import SignalHandlerOptions
+except ImportError:  # older rclpy: no way to start it without its signal handlers
+    SignalHandlerOptions = None
 
 STATUS = {GoalStatus.STATUS_SUCCEEDED: actions.SUCCEEDED,
           GoalStatus.STATUS_CANCELED: actions.CANCELED,
           GoalStatus.STATUS_ABORTED: actions.ABORTED}  # fmt: skip
 TF_TIMEOUT_S = 0.2
-CANCEL_WAIT_S = 2.0
+USE_SIM_TIME = "use_sim_time"
 
 
 def wait_for(future: Any, timeout_s: float, what: str) -> Any:
@@ -56,15 +68,17 @@ def wait_for(future: Any, timeout_s: float, what: str) -> Any:
 
 
 class ActionPort:
-    """`actions.GoalPort` over an rclpy ActionClient; `to_msg` builds the goal message."""
+    """`actions.GoalPort` and `stopping.Cancellable` over an rclpy ActionClient; `to_msg`
+    builds the goal message. A goal whose acceptance was not waited for (Ctrl-C while
+    sending) is still seen, and cancelled, once its server answers."""
 
     def __init__(self, node: Node, action_type: Any, name: str,
                  to_msg: Callable[[dict], Any], wait_s: float) -> None:  # fmt: skip
         self.client = ActionClient(node, action_type, name)
         self.name, self.to_msg, self.wait_s = name, to_msg, wait_s
-        self._handle: Any = None
-        self._result: Any = None
-        self.cancels: list = []
+        self._sent: Any = None  # future of the last goal's handle
+        self._result: Any = None  # future of its result, once accepted
+        self._cancel: Any = None  # future of its cancel response, once asked
 
     def ready(self, timeout_s: float) -> bool:
         return bool(self.client.wait_for_server(timeout_sec=timeout_s))
@@ -73,21 +87,57 @@ class ActionPort:
         if not self.ready(self.wait_s):
             raise ActionFailed(f"no {self.name!r} action server answered within "
                                f"{self.wait_s:g} s: is Nav2 running?")  # fmt: skip
-        future = self.client.send_goal_async(self.to_msg(goal))
-        handle = wait_for(future, self.wait_s, f"{self.name} goal")
-        if not handle.accepted:
-            return False
-        self._handle, self._result = handle, handle.get_result_async()
-        return True
+        self._result = self._cancel = None
+        self._sent = self.client.send_goal_async(self.to_msg(goal))
+        try:
+            wait_for(self._sent, self.wait_s, f"{self.name} goal")
+        except BaseException:  # no answer in time, or Ctrl-C: cancel it if it is accepted
+            self._sent.add_done_callback(_cancel_if_accepted)
+            raise
+        return self._accepted() is not None
 
     def status(self) -> str:
-        if not self._result.done():
+        if self._result is None or not self._result.done():
             return actions.ACTIVE
         return STATUS.get(self._result.result().status, actions.ABORTED)
 
+    def active(self) -> bool:
+        sent = self._sent
+        if sent is None:
+            return False
+        if not sent.done():
+            return True  # the server has not answered yet: it may accept
+        return self._accepted() is not None and not self._result.done()
+
     def cancel(self) -> None:
-        if self._handle is not None and not self._result.done():
-            self.cancels.append(self._handle.cancel_goal_async())
+        handle = self._accepted()
+        if self._cancel is None and handle is not None and not self._result.done():
+            self._cancel = handle.cancel_goal_async()
+
+    def refused(self) -> bool:
+        future = self._cancel
+        if future is None or not future.done() or future.exception() is not None:
+            return False
+        return future.result().return_code == CancelGoal.Response.ERROR_REJECTED
+
+    def _accepted(self) -> Any:
+        """The last goal's handle once its server has accepted it (asking for its result
+        then), else None."""
+        sent = self._sent
+        if sent is None or not sent.done() or sent.exception() is not None:
+            return None
+        handle = sent.result()
+        if not handle.accepted:
+            return None
+        if self._result is None:
+            self._result = handle.get_result_async()
+        return handle
+
+
+def _cancel_if_accepted(sent: Any) -> None:
+    """Done-callback of a goal nobody waits for any more: cancel it if it was accepted."""
+    if sent.exception() is None and sent.result().accepted:
+        sent.result().cancel_goal_async()
 
 
 class VelocityPublisher:
@@ -106,8 +156,10 @@ class RosRobot(Node):
     """`backend.Robot` of a Nav2 robot: camera topics, TF, NavigateToPose, Spin."""
 
     def __init__(self, cfg: RobotConfig) -> None:
-        super().__init__("navprobe_env_server")
+        super().__init__("navprobe_env_server", parameter_overrides=sim_time_overrides(cfg))
         self.cfg = cfg
+        # What the node's clock follows: the setting, or `--ros-args -p use_sim_time:=true`.
+        self.sim_time = bool(self.get_parameter(USE_SIM_TIME).value)
         self._lock = threading.Lock()
         self._latest: dict = {}
         for key, kind, topic in (("rgb", Image, cfg.rgb_topic), ("depth", Image, cfg.depth_topic),
@@ -154,16 +206,6 @@ class RosRobot(Node):
         c2w = tf_pose.camera_to_world(translation, rotation)
         return convert.view_record(rgb, depth, matrix, c2w, cfg.min_depth, cfg.max_depth)
 
-    def close(self) -> None:
-        """Wait a little for cancellations in flight, then leave the ROS graph."""
-        for port in (self.navigate, self.spin):
-            for future in port.cancels if port is not None else ():
-                try:
-                    wait_for(future, CANCEL_WAIT_S, f"{port.name} cancellation")
-                except ActionTimeout as e:
-                    self.get_logger().error(str(e))
-        self.destroy_node()
-
     # -- internals -----------------------------------------------------------------------
     def _keeper(self, key: str) -> Callable[[Any], None]:
         def keep(msg: Any) -> None:
@@ -182,11 +224,17 @@ class RosRobot(Node):
     def _fresh(self, key: str, what: str) -> Any:
         msg = self._message(key, what)
         check_fresh(what, tf_pose.stamp_seconds(msg.header.stamp), self._now(),
-                    self.cfg.max_image_age_s)  # fmt: skip
+                    self.cfg.max_image_age_s, self.sim_time)  # fmt: skip
         return msg
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        """Seconds on the node's clock (sim time under use_sim_time); StaleData while sim
+        time has had no /clock message (rclpy's clock reads 0 until then)."""
+        nanoseconds = self.get_clock().now().nanoseconds
+        if self.sim_time and nanoseconds == 0:
+            raise StaleData("no /clock received yet (use_sim_time is on): check that the "
+                            "simulator publishes /clock")  # fmt: skip
+        return nanoseconds * 1e-9
 
     def _transform(self, frame: str, at: Any, check_age: bool = True) -> tuple:
         """(translation, rotation) of `frame` in the map frame; StaleData.
@@ -218,7 +266,7 @@ class RosRobot(Node):
             raise StaleData(f"{what} is not available ({type(e).__name__}: {e})") from None
         translation, rotation, stamp = tf_pose.transform_parts(msg)
         if max_age_s is not None:
-            check_fresh(what, stamp, self._now(), max_age_s)
+            check_fresh(what, stamp, self._now(), max_age_s, self.sim_time)
         return translation, rotation
 
     def _navigate_msg(self, goal: dict) -> Any:
@@ -240,22 +288,51 @@ class RosRobot(Node):
         return msg
 
 
+def sim_time_overrides(cfg: RobotConfig) -> list:
+    """The node's parameter overrides: use_sim_time only when set, since an override
+    would also beat `--ros-args -p use_sim_time:=...`."""
+    return [Parameter(USE_SIM_TIME, Parameter.Type.BOOL, True)] if cfg.use_sim_time else []
+
+
+def init_rclpy(ros_args: Sequence[str]) -> None:
+    """rclpy.init with the command line's ROS arguments (those after `--ros-args`) and
+    without rclpy's signal handlers, which would shut ROS down on Ctrl-C before a goal's
+    cancellation is confirmed (`stopping` handles SIGINT and SIGTERM instead)."""
+    args = [sys.argv[0], *ros_args]
+    if SignalHandlerOptions is None:
+        print("note: this rclpy has no SignalHandlerOptions (older than Humble): it keeps its "
+              "own signal handling, which may end ROS before a cancel is confirmed; use "
+              "Humble or later", file=sys.stderr)  # fmt: skip
+        rclpy.init(args=args)
+    else:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+
 class RosSession:
     """rclpy, the node and its executor thread, and the backend over them."""
 
-    def __init__(self, cfg: RobotConfig) -> None:
-        rclpy.init()
-        self.robot = RosRobot(cfg)
-        self.executor = MultiThreadedExecutor()
-        self.executor.add_node(self.robot)
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self._thread.start()
-        self.robot.choose_turning()
+    def __init__(self, cfg: RobotConfig, ros_args: Sequence[str] = ()) -> None:
+        self.cfg = cfg
+        init_rclpy(ros_args)
+        try:
+            self.robot = RosRobot(cfg)
+            self.executor = MultiThreadedExecutor()
+            self.executor.add_node(self.robot)
+            self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+            self._thread.start()
+            self.robot.choose_turning()
+        except BaseException:  # Ctrl-C or a failure while starting: no goal was sent
+            rclpy.try_shutdown()
+            raise
         self.backend = RobotBackend(self.robot, cfg)
 
-    def close(self) -> None:
-        """Cancel any goal, let the cancellation go out, and shut ROS down."""
-        self.backend.cancel_active()
-        self.robot.close()
+    def close(self) -> StopReport:
+        """Stop the robot (`stopping.stop_robot`, the executor still answering), then
+        leave ROS."""
+        robot = self.robot
+        goals = [port for port in (robot.navigate, robot.spin) if port is not None]
+        report = stop_robot(goals, robot.velocity, self.cfg.cancel_wait_s)
+        robot.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown()
+        return report

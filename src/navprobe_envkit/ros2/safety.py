@@ -1,7 +1,9 @@
 """Safety checks of the robot server: goal radius, staleness and deadlines.
 
 Positions are Habitat world points (metres); times are seconds. Clocks are injected
-(any callable returning seconds), so tests need no real time.
+(any callable returning seconds), so tests need no real time. Message stamps are
+compared with the node's ROS clock: system time, or the simulator's /clock under
+`use_sim_time` (a stamp 1.7e9 s old means one side is sim time and the other is not).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import time
 from typing import Callable, Sequence
 
 Clock = Callable[[], float]
+CLOCK_MISMATCH_S = 1e8  # s (3 years) between a stamp and the clock: not one time base
 
 
 class GoalRefused(ValueError):
@@ -42,14 +45,26 @@ def check_goal(robot: Sequence[float], goal: Sequence[float], max_distance: floa
     return distance
 
 
-def check_fresh(what: str, stamp_s: float | None, now_s: float, max_age_s: float) -> None:
-    """StaleData if `what` never arrived (`stamp_s` None) or is older than `max_age_s`."""
+def check_fresh(what: str, stamp_s: float | None, now_s: float, max_age_s: float,
+                sim_time: bool = False) -> None:  # fmt: skip
+    """StaleData if `what` never arrived (`stamp_s` None), is older than `max_age_s`, or is
+    stamped so far from `now_s` (the node's clock: sim time from /clock if `sim_time`, else
+    system time) that stamps and clock cannot share a time base. A stamp up to
+    `CLOCK_MISMATCH_S` in the future counts as fresh (localisers post-date TF)."""
     if stamp_s is None:
         raise StaleData(f"no {what} received yet: check that it is published")
     age = now_s - stamp_s
+    clock = "sim time (/clock)" if sim_time else "system clock"
     if age > max_age_s:
-        raise StaleData(f"{what} is {age:.2f} s old (at most {max_age_s:g} s allowed): "
-                        "check that it is still published")  # fmt: skip
+        hint = ("its stamps look like simulation time: start the server with --use-sim-time"
+                if age > CLOCK_MISMATCH_S and not sim_time
+                else "check that it is still published")  # fmt: skip
+        raise StaleData(f"{what} is {age:.2f} s old (at most {max_age_s:g} s allowed) by the "
+                        f"node's {clock}: {hint}")  # fmt: skip
+    if -age > CLOCK_MISMATCH_S:
+        hint = ("its stamps look like wall time: drop --use-sim-time (use_sim_time: false)"
+                if sim_time else "check the publisher's clock")  # fmt: skip
+        raise StaleData(f"{what} is stamped {-age:.3g} s ahead of the node's {clock}: {hint}")
 
 
 class Deadline:
