@@ -143,7 +143,7 @@ def _detector_config(world: WorldOptions) -> dict:
 
 
 def _summary(metrics: dict, kind: str, out: Path, route: Path | None,
-             prices: PriceTable | None) -> None:  # fmt: skip
+             prices: PriceTable | None = None) -> None:  # fmt: skip
     """The metrics table; a world without an evaluator (a robot) shows "-" for them, and
     an episode that ended by error shows none (its figures are no result). Then what the
     model calls were, and the files."""
