@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gzip
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -99,6 +100,11 @@ def test_demo_runs(tmp_path):
         page = tmp_path / "demo" / kind / "report" / "site" / "index.html"
         assert page.is_file() and page.resolve().as_uri() in res.stdout.replace("\n", "")
     assert "Try next" in res.stdout
+    config = tmp_path / "demo" / "vln" / "config.json"  # the README's rerun of the demo
+    assert "_gt" not in json.loads(config.read_text())["episode"]  # the episode file, not gt
+    again = navprobe("run", "--config", str(config), "--out", str(tmp_path / "again"), "--quiet")
+    assert again.returncode == 0, again.stderr
+    assert (tmp_path / "again" / "metrics.json").is_file()
 
 
 @pytest.mark.slow

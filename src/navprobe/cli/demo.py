@@ -43,7 +43,7 @@ def demo(
     with user_errors(), outputs.claimed(out, outputs.DEMO, force):
         for kind, write in (("vln", write_vln_dataset), ("objectnav", write_objectnav_dataset)):
             episode = next(iter_episodes(kind, 1, seed, two_floor_share=0.3))
-            files += write([episode], out / "episodes" / kind, "demo")
+            files.append(write([episode], out / "episodes" / kind, "demo")[0])  # the split file
             console.rule(f"{kind} episode ({files[-1]})")
             env = open_world(WorldOptions(), agent)
             try:
