@@ -589,6 +589,14 @@ def test_the_first_signal_unwinds_later_ones_never_interrupt_the_stop(capsys):
     assert signals.received == ["SIGINT"]
 
 
+def test_a_signal_while_a_goal_is_sent_waits_until_its_future_is_kept():
+    kept = []
+    with stopping.StopSignals(), pytest.raises(stopping.StopRequested), stopping.uninterrupted():
+        signal.raise_signal(signal.SIGINT)  # between sending and keeping the future
+        kept.append("future")
+    assert kept == ["future"]
+
+
 def test_ros_arguments_are_split_off_for_rclpy():
     argv = ["--config", "r.yaml", "--ros-args", "-p", "use_sim_time:=true", "-r", "__ns:=/r1",
             "--", "--port", "7101", "--ros-args", "--log-level", "debug"]  # fmt: skip

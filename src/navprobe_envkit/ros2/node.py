@@ -43,7 +43,7 @@ from navprobe_envkit.ros2 import actions, convert, tf_pose
 from navprobe_envkit.ros2.backend import ActionFailed, RobotBackend
 from navprobe_envkit.ros2.config import RobotConfig
 from navprobe_envkit.ros2.safety import ActionTimeout, StaleData, check_fresh
-from navprobe_envkit.ros2.stopping import StopReport, stop_robot
+from navprobe_envkit.ros2.stopping import StopReport, stop_robot, uninterrupted
 
 try:  # Humble and later
     from rclpy.signals import SignalHandlerOptions
@@ -88,7 +88,8 @@ class ActionPort:
             raise ActionFailed(f"no {self.name!r} action server answered within "
                                f"{self.wait_s:g} s: is Nav2 running?")  # fmt: skip
         self._result = self._cancel = None
-        self._sent = self.client.send_goal_async(self.to_msg(goal))
+        with uninterrupted():  # a goal sent is always kept track of, even on Ctrl-C
+            self._sent = self.client.send_goal_async(self.to_msg(goal))
         try:
             wait_for(self._sent, self.wait_s, f"{self.name} goal")
         except BaseException:  # no answer in time, or Ctrl-C: cancel it if it is accepted

@@ -13,17 +13,19 @@ cut the wait short.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Callable, Iterator, Protocol, Sequence
 
 from navprobe_envkit.ros2.actions import VelocityPort
 from navprobe_envkit.ros2.safety import Clock, Deadline
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 STOP_POLL_S = 0.02  # s between checks while waiting for Nav2
+_deferred = {"depth": 0, "signal": ""}  # `uninterrupted` blocks (main thread) and a signal
 
 
 class StopRequested(KeyboardInterrupt):
@@ -60,10 +62,29 @@ class StopSignals:
     def _handle(self, signum: int, _frame: object) -> None:
         name = signal.Signals(signum).name
         self.received.append(name)
-        if not self._held:
-            self._held = True
+        if self._held:
+            print(f"{name}: already stopping the robot, waiting for Nav2", file=sys.stderr)
+            return
+        self._held = True
+        if _deferred["depth"]:
+            _deferred["signal"] = name  # raised when the `uninterrupted` block ends
+        else:
             raise StopRequested(name)
-        print(f"{name}: already stopping the robot, waiting for Nav2", file=sys.stderr)
+
+
+@contextlib.contextmanager
+def uninterrupted() -> Iterator[None]:
+    """A block `StopRequested` cannot cut in two (sending a goal and keeping its future):
+    a signal that comes inside is raised when the block ends."""
+    _deferred["depth"] += 1
+    try:
+        yield
+    finally:
+        _deferred["depth"] -= 1
+        name = _deferred["signal"]
+        if name and not _deferred["depth"]:
+            _deferred["signal"] = ""
+            raise StopRequested(name)
 
 
 class Cancellable(Protocol):
