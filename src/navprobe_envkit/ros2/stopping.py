@@ -25,7 +25,7 @@ from navprobe_envkit.ros2.safety import Clock, Deadline
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 STOP_POLL_S = 0.02  # s between checks while waiting for Nav2
-_deferred = {"depth": 0, "signal": ""}  # `uninterrupted` blocks (main thread) and a signal
+_deferred = {"depth": 0, "signal": ""}  # open `uninterrupted` blocks; a signal come inside
 
 
 class StopRequested(KeyboardInterrupt):
