@@ -4,14 +4,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
+import typer
 from rich.console import Console
 from rich.markup import escape
 
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import is_error, resolved_config, run_one
-from navprobe.cli.errors import RunFailed
+from navprobe.cli.errors import RunFailed, err_console
+from navprobe.cli.interrupts import EXIT_CODE, mark_interrupted, signal_of
 from navprobe.cli.metric_tables import metrics_table
 from navprobe.core.episode import EpisodeSpec
 from navprobe.core.trace_file import TRACE_FILE, read_trace
@@ -74,7 +77,10 @@ def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: Agen
     config = {**resolved_config(cfg, opts.model_dump(mode="json"), ref),
               "detector": _detector_config(world)}  # fmt: skip
     hashed = {**config, "reasoner": opts.results_settings()}  # not the endpoint or the cache
-    metrics = _scored(env, episode, agent, out, config, hashed)
+    try:
+        metrics = _scored(env, episode, agent, out, config, hashed)
+    except KeyboardInterrupt as exc:
+        _interrupted(episode, out, signal_of(exc))
     route = _save_route(env, episode, out)
     _summary(metrics, episode.kind, out, route, prices)
     return metrics
@@ -90,6 +96,17 @@ def _scored(env, episode: EpisodeSpec, agent: NavProbeAgent, out: Path, config: 
         where = out / "error.txt"
         note = f"; traceback in {where}" if where.is_file() else ""
         raise RunFailed(f"the episode could not be run: {e}{note}") from e
+
+
+def _interrupted(episode: EpisodeSpec, out: Path, by: str) -> NoReturn:
+    """Mark the episode in `out` interrupted (by signal `by`), say what was kept, exit
+    `EXIT_CODE`."""
+    metrics = mark_interrupted(out, episode, by)
+    kept = ", ".join(n for n in (TRACE_FILE, RECORDS, "config.json") if (out / n).exists())
+    err_console.print(f"{metrics['error']}; kept {kept} in {out} (metrics.json says "
+                      "interrupted); the same command replaces it", markup=False,
+                      soft_wrap=True)  # fmt: skip
+    raise typer.Exit(EXIT_CODE)
 
 
 PROGRESS_COLUMNS = "{:>10}  {:<5} {:<13}{:<24}{:>7}{:>6}{:>8}"  # 76 characters wide

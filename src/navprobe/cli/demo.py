@@ -8,6 +8,8 @@ saying how to open the pages and what to try next.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import typer
@@ -16,6 +18,7 @@ from rich.console import Console
 from navprobe import DEFAULT_SEED
 from navprobe.cli import outputs
 from navprobe.cli.errors import fail, user_errors
+from navprobe.cli.interrupts import stopped
 
 console = Console(emoji=False)
 
@@ -40,7 +43,7 @@ def demo(
 
     opts, agent = ReasonerOptions(name=reasoner, seed=seed), AgentConfig(detector_seed=seed)
     pages, files = [], []
-    with user_errors(), outputs.claimed(out, outputs.DEMO, force):
+    with user_errors(), _outside_episodes(out), outputs.claimed(out, outputs.DEMO, force):
         for kind, write in (("vln", write_vln_dataset), ("objectnav", write_objectnav_dataset)):
             episode = next(iter_episodes(kind, 1, seed, two_floor_share=0.3))
             files.append(write([episode], out / "episodes" / kind, "demo")[0])  # the split file
@@ -54,6 +57,16 @@ def demo(
             if report:
                 pages.append(_page(out / kind))
     _next_steps(pages, files[0], out)
+
+
+@contextmanager
+def _outside_episodes(out: Path) -> Iterator[None]:
+    """Ctrl-C between the episodes (writing files or pages) stops the demo with one line
+    (inside an episode, `run_episode` marks it interrupted)."""
+    try:
+        yield
+    except KeyboardInterrupt as exc:
+        stopped(exc, f"what the demo finished is kept in {out}; `make demo` starts it again")
 
 
 def _page(folder: Path) -> Path:

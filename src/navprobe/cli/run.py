@@ -11,6 +11,7 @@ from navprobe import DEFAULT_SEED
 from navprobe.cli import model_options as mo
 from navprobe.cli import outputs, rerun
 from navprobe.cli.errors import fail, user_errors
+from navprobe.cli.interrupts import interrupted_decisions, stopped
 from navprobe.envs.factory import ENV_HELP, check_env_spec
 from navprobe.eval.costs import PriceTable, load_prices
 from navprobe.perception.factory import check_detector
@@ -122,6 +123,7 @@ def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet:
     with user_errors():
         spec = load_episode(setup.episode)
         check_world(spec, world)
+        force = force or _replaces_interrupted(out)
         outputs.check_output(out, outputs.RUN, force)
         world_env = open_world(world, setup.agent)  # an unreachable world touches no folder
     try:
@@ -132,9 +134,22 @@ def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet:
                 from navprobe.cli.report import episode_page
 
                 console.print(f"episode page: {episode_page(out)}", highlight=False)
+    except KeyboardInterrupt as exc:  # after the episode: its results are written
+        stopped(exc, f"the episode's results are kept in {out}; its page was not written")
     finally:
         world_env.close()
     return metrics
+
+
+def _replaces_interrupted(out: Path) -> bool:
+    """True (and a note) when `out` holds an interrupted run: it is no result, a rerun
+    replaces it."""
+    decisions = interrupted_decisions(out)
+    if decisions is None:
+        return False
+    console.print(f"replacing the interrupted run in {out} ({decisions} decisions)",
+                  markup=False, highlight=False, soft_wrap=True)  # fmt: skip
+    return True
 
 
 def _say_hash(config: Path, out: Path) -> None:

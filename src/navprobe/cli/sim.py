@@ -13,6 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from navprobe import DEFAULT_SEED
 from navprobe.cli import outputs
 from navprobe.cli.errors import fail, user_errors
+from navprobe.cli.interrupts import stopped
 
 app = typer.Typer(help="The built-in simulator: episodes and renders.", no_args_is_help=True)
 console = Console(emoji=False)
@@ -34,17 +35,29 @@ def episodes(
     from navprobe.episodes import write_objectnav_dataset, write_vln_dataset
     from navprobe.sim.episodes import iter_episodes
 
+    write = write_vln_dataset if kind == "vln" else write_objectnav_dataset
     with user_errors(), outputs.claimed(out / split, outputs.EPISODES, force):
         eps = []
-        with _progress() as bar:
-            task = bar.add_task(f"{kind} episodes", total=count)
-            for ep in iter_episodes(kind, count, seed, two_floor_share):
-                eps.append(ep)
-                bar.advance(task)
-        write = write_vln_dataset if kind == "vln" else write_objectnav_dataset
+        try:
+            with _progress() as bar:
+                task = bar.add_task(f"{kind} episodes", total=count)
+                for ep in iter_episodes(kind, count, seed, two_floor_share):
+                    eps.append(ep)
+                    bar.advance(task)
+        except KeyboardInterrupt as exc:
+            kept = f"wrote {write(eps, out, split)[0]}" if eps else "no episode was finished"
+            stopped(
+                exc,
+                f"{len(eps)} of {count} episodes finished, {kept}; the same command with "
+                "--force makes them all (the first ones again, identically)",
+            )
         paths = write(eps, out, split)
     for p in paths:
         console.print(f"wrote {p}")
+    houses = sorted({e.scene_id.split("/")[-1] for e in eps})
+    console.print(f"houses: {', '.join(houses)} (house_s<N>_f<F> is `sim render --seed N "
+                  "--floors F`; the k-th house of --seed S is N = S*10000 + k)", markup=False,
+                  highlight=False, soft_wrap=True)  # fmt: skip
 
 
 @app.command("export-habitat")
@@ -137,7 +150,10 @@ def scenarios(
 
 @app.command()
 def render(
-    seed: int = typer.Option(DEFAULT_SEED, help="house seed"),
+    seed: int = typer.Option(
+        DEFAULT_SEED,
+        help="house seed N (house_sN; the houses of `sim episodes --seed S` are N = S*10000 + k)",
+    ),
     out: Path = typer.Option(..., help="output folder"),
     floors: int = typer.Option(0, help="1 or 2 floors; 0 draws it from the seed"),
     width: int = typer.Option(960, help="image width, pixels"),
