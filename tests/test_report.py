@@ -143,14 +143,14 @@ def test_corrupt_line_names_file_and_line(folder, line, words):
 def test_results_table_matches_hand_computed_values(folder):
     report = build_report(folder, RuleLabeller())
     table = _table(report.tables, "results_r2r_ce")
-    assert table.header == ["configuration", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "runs",
-                            "episodes/run", "errors"]  # fmt: skip
+    assert table.header == ["configuration", "NE", "OSR", "SR", "errors", "SPL", "nDTW", "SDTW",
+                            "runs", "episodes/run"]  # fmt: skip
     row = _texts(table, "full")
     by_name = dict(zip(table.header, row, strict=True))
     assert [by_name[n] for n in ("SR", "SPL", "OSR", "NE", "nDTW", "SDTW")] == FULL_ROW
     assert (by_name["runs"], by_name["episodes/run"], by_name["errors"]) == ("2", "3", "1")
     assert _texts(table, "no_ekm")[1:4] == ["3.00 ± –", "100.0 ± –", "100.0 ± –"]
-    assert _texts(table, "paper")[1:5] == ["3.45", "78.0", "71.7", "55.8"]
+    assert _texts(table, "paper")[1:6] == ["3.45", "78.0", "71.7", "–", "55.8"]
 
 
 def test_ablation_table_follows_spec_order_with_paper_columns(folder):

@@ -18,9 +18,12 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import EpisodeOutcome, NavProbeAgent, Task
 from navprobe.core.episode import EpisodeSpec
 from navprobe.core.observation import Observation
+from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.envs.base import Environment
+from navprobe.envs.remote import EnvironmentConnectionError
 
 UNSUPPORTED_WORLD = "unsupported_world"  # error_kind: the world cannot serve the detector
+WORLD_CONNECTION = "world_connection"  # error_kind: the world's server could not be reached
 
 
 def task_of(episode: EpisodeSpec) -> Task:
@@ -42,12 +45,13 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     config.json holds `run_config` and the hash of `hashed`, the part of it that changes
     results (default: all of it).
 
-    `ended_by` "error" (a model call failed, or the world cannot serve the agent's
-    detector) or "crash" (an exception in the agent or the world: its reset, a step or
-    its metrics) marks an episode that is an error, not a result; `error_kind` says
-    which ("model", "model_connection", UNSUPPORTED_WORLD, checked on the first
-    observation before any model call, or "crash"); a crash's
-    traceback goes to `error.txt`. config.json gets, at the end, what the
+    `ended_by` "error" (a model call failed, the world's server was lost, or the world
+    cannot serve the agent's detector) or "crash" (an exception in the agent or the
+    world: its reset, a step or its metrics) marks an episode that is an error, not a
+    result; `error_kind` says which ("model", "model_connection", WORLD_CONNECTION,
+    UNSUPPORTED_WORLD, checked on the first observation before any model call, or
+    "crash"); an episode cut short by an exception has its traceback in `error.txt` and
+    counts the decisions its trace holds. config.json gets, at the end, what the
     model requests carried in practice (`model_in_use`: structured mode, token
     parameter and limits learnt during the run), outside the hashed configuration.
     """
@@ -62,7 +66,7 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
         outcome = (EpisodeOutcome(ended_by="error", error=refusal, error_kind=UNSUPPORTED_WORLD)
                    if refusal else agent.run(env, task_of(episode), folder))  # fmt: skip
     except Exception as exc:  # an episode's crash is recorded, not raised
-        outcome = _crashed(folder, exc)
+        outcome = _failed(folder, exc)
     in_use = getattr(agent.reasoner, "in_use", None)
     if in_use is not None:
         _write_json(folder / "config.json", {**config, "model_in_use": in_use()})
@@ -70,7 +74,7 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     try:
         scored = {**env.metrics(), "actions": env.actions_used} if started else {}
     except Exception as exc:
-        outcome = outcome if is_error(vars(outcome)) else _crashed(folder, exc)
+        outcome = outcome if is_error(vars(outcome)) else _failed(folder, exc)
     metrics = {
         "episode_id": episode.episode_id, "scene_id": episode.scene_id, "kind": episode.kind,
         **scored, "decisions": outcome.decisions, "stopped": outcome.stopped,
@@ -87,11 +91,22 @@ def world_refusal(agent: NavProbeAgent, first: Observation) -> str | None:
     return refusal(first.view) if refusal is not None else None
 
 
-def _crashed(folder: Path, exc: Exception) -> EpisodeOutcome:
-    """The outcome of an episode that raised `exc`, its traceback written to error.txt."""
+def _failed(folder: Path, exc: Exception) -> EpisodeOutcome:
+    """The outcome of an episode that raised `exc`: its world's server lost, or a crash;
+    its traceback goes to error.txt, its decisions are those its trace holds."""
     (folder / "error.txt").write_text(traceback.format_exc())
+    if isinstance(exc, EnvironmentConnectionError):
+        return EpisodeOutcome(ended_by="error", error=str(exc), error_kind=WORLD_CONNECTION,
+                              decisions=decisions_played(folder))  # fmt: skip
     return EpisodeOutcome(ended_by="crash", error=f"{type(exc).__name__}: {exc}",
-                          error_kind="crash")  # fmt: skip
+                          error_kind="crash", decisions=decisions_played(folder))  # fmt: skip
+
+
+def decisions_played(folder: Path) -> int:
+    """The decisions the episode's trace holds (its initial step is not one)."""
+    if not (folder / TRACE_FILE).is_file():
+        return 0
+    return sum(step.get("decision", -1) >= 0 for step in read_trace(folder))
 
 
 def is_error(metrics: dict[str, Any]) -> bool:

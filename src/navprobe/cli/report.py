@@ -15,6 +15,7 @@ from rich.text import Text
 
 from navprobe.cli import outputs
 from navprobe.cli.errors import err_console, fail, user_errors
+from navprobe.cli.folder_lock import LOCK_FILE, FolderInUse, check_unlocked
 
 LABELLERS = ("rules", "model")
 PIPED_WIDTH = 100  # columns when stdout is not a terminal and COLUMNS is unset
@@ -54,6 +55,10 @@ def report(
         outputs.check_output(target, outputs.REPORT, force)
     with user_errors(), _labeller(labeller, folder, model, base_url, api_key_env) as chosen:
         built = build_report(folder, chosen)
+    if still_written(folder):
+        built.warnings.insert(0, f"{folder} is still being written (a navprobe command holds "
+                              f"{folder / LOCK_FILE}): these figures are partial; report again "
+                              "when it ends")  # fmt: skip
     with user_errors(), outputs.claimed(target, outputs.REPORT, force):
         _write(built, target, html, video)
 
@@ -80,6 +85,15 @@ def _write(built, target: Path, html: bool, video: bool) -> None:
         with _page_progress() as on_page:
             index = write_run_site(built, target / "site", video, on_page)
         console.print(str(index), highlight=False)
+
+
+def still_written(folder: Path) -> bool:
+    """True while a live command (a running `eval`) holds `folder`'s lock."""
+    try:
+        check_unlocked(folder)
+    except FolderInUse:
+        return True
+    return False
 
 
 def episode_page(folder: Path, report_dir: Path | None = None, video: bool = False,

@@ -7,7 +7,11 @@
   configurations (`Table.row_names`: the ablation table) shows every row's key.
 - A column is as wide as its widest cell and its longest header word: cells never wrap
   and are never cut; headers wrap between words.
-- A table wider than the console is split into parts, each repeating the first column.
+- A table wider than the console is split into parts, each repeating its label columns
+  (the first, and the text columns after it that rows need to be told apart: the cost
+  table's role), so that no part holds rows that cannot be told apart.
+- Titles and notes are printed above and below a table at the console's width, not
+  wrapped to the width of a narrow part.
 
 The files under DIR/report (Markdown, CSV, LaTeX) keep the full names.
 """
@@ -37,7 +41,10 @@ def print_tables(tables: Sequence[Table], console: Console, full_tables: str) ->
             console.print(f"  {key:>2}  {name}", markup=False, highlight=False)
     for table in tables:
         for part in split(keyed(table, keys), console.width):
+            console.print(part.title, markup=False, highlight=False)
             console.print(rich_table(part))
+            if part.note:
+                console.print(part.note, markup=False, highlight=False)
 
 
 def short_keys(tables: Sequence[Table]) -> dict[str, str]:
@@ -81,25 +88,42 @@ def widths(table: Table) -> list[int]:
     return out
 
 
+def label_columns(table: Table) -> int:
+    """How many leading columns tell the rows apart: the first, and the text columns
+    after it (a role) for as long as rows still share their labels."""
+    n = 1
+    while (n < len(table.header) - 1 and _repeats(table, n)
+           and all(isinstance(row[n], str) or row[n] is None for row in table.rows)):  # fmt: skip
+        n += 1
+    return n
+
+
+def _repeats(table: Table, n: int) -> bool:
+    """True when two rows share the cells of the first `n` columns."""
+    labels = [tuple(cell_text(c) for c in row[:n]) for row in table.rows]
+    return len(set(labels)) < len(labels)
+
+
 def split(table: Table, width: int) -> list[Table]:
-    """`table` in parts no wider than `width` columns, each with the first column; a
+    """`table` in parts no wider than `width` columns, each with the label columns; a
     column wider than a part on its own still gets a part of its own."""
-    sizes = widths(table)
+    sizes, labels = widths(table), label_columns(table)
+    start = sum(sizes[:labels]) + BORDER * labels + 1
     parts: list[list[int]] = [[]]
-    used = sizes[0] + BORDER + 1
-    for k in range(1, len(sizes)):
+    used = start
+    for k in range(labels, len(sizes)):
         if parts[-1] and used + sizes[k] + BORDER > width:
             parts.append([])
-            used = sizes[0] + BORDER + 1
+            used = start
         parts[-1].append(k)
         used += sizes[k] + BORDER
     if len(parts) == 1:
         return [table]
-    return [_part(table, columns, i, len(parts)) for i, columns in enumerate(parts)]
+    return [_part(table, labels, columns, i, len(parts)) for i, columns in enumerate(parts)]
 
 
-def _part(table: Table, columns: list[int], index: int, count: int) -> Table:
-    keep = [0, *columns]
+def _part(table: Table, labels: int, columns: list[int], index: int, count: int) -> Table:
+    keep = [*range(labels), *columns]
     rows = [[row[k] for k in keep] for row in table.rows]
     note = table.note if index == count - 1 else ""
     title = f"{table.title}, part {index + 1} of {count}"
@@ -107,9 +131,9 @@ def _part(table: Table, columns: list[int], index: int, count: int) -> Table:
 
 
 def rich_table(table: Table) -> RichTable:
-    """The rich table of `table`: columns exactly at their `widths`, numbers right-aligned."""
-    rich = RichTable(title=table.title, caption=table.note or None, title_justify="left",
-                     caption_justify="left")  # fmt: skip
+    """The rich table of `table` without its title and note: columns exactly at their
+    `widths`, numbers right-aligned."""
+    rich = RichTable()
     for k, (name, size) in enumerate(zip(table.header, widths(table), strict=True)):
         numeric = any(isinstance(row[k], int | Num | Stat) for row in table.rows)
         rich.add_column(name, justify="right" if numeric else "left", width=size)

@@ -1,7 +1,8 @@
 """Where evaluation jobs run: local worker processes, or a Ray cluster.
 
 Both executors keep at most `workers` jobs in flight and yield result rows as jobs
-finish, in completion order. Each worker process keeps its own environment between
+finish, in completion order; once `halted()` is true they start no new job and yield
+the rows of the jobs still in flight. Each worker process keeps its own environment between
 jobs. A worker that dies (a segfault in a driver, the OOM killer) costs the jobs it
 had in flight one retry each, run alone; a job that kills its worker again is reported
 as an error row.
@@ -25,12 +26,22 @@ EXECUTORS = ("local", "ray")
 WORKER_DEATHS_ALLOWED = 2  # Ray: task retries + 1
 
 
+Halted = Callable[[], bool]  # asked before each job starts: stop starting jobs?
+
+
+def never() -> bool:
+    """The default `halted`: run every job."""
+    return False
+
+
 class Executor(Protocol):
     """Runs jobs; yields one result row per job."""
 
     workers: int
 
-    def results(self, jobs: list[EpisodeJob]) -> Iterator[dict[str, Any]]: ...
+    def results(
+        self, jobs: list[EpisodeJob], halted: Halted = never
+    ) -> Iterator[dict[str, Any]]: ...
 
     def close(self) -> None: ...
 
@@ -60,7 +71,7 @@ class LocalExecutor:
         ctx = multiprocessing.get_context("spawn")
         return ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_die_with_parent)
 
-    def results(self, jobs: list[EpisodeJob]) -> Iterator[dict[str, Any]]:
+    def results(self, jobs: list[EpisodeJob], halted: Halted = never) -> Iterator[dict[str, Any]]:
         """Rows as jobs finish. Jobs in flight when a worker died are suspects: each one is
         run again alone, and dying alone makes its error row."""
         pending, suspects = deque(jobs), deque()
@@ -68,6 +79,11 @@ class LocalExecutor:
         alone = False  # the one job in flight is a suspect running alone
         self._pool = self._pool or self._new_pool()
         while pending or suspects or in_flight:
+            if halted():  # left for a rerun: nothing of them was kept
+                pending.clear()
+                suspects.clear()
+                if not in_flight:
+                    break
             if suspects and not in_flight:
                 alone = self._submit(suspects, in_flight)
             elif not suspects and not alone:
@@ -150,10 +166,14 @@ class RayExecutor:
             raise ValueError(f"Ray address {address!r} does not answer ({e})") from None
         self._task = ray.remote(num_cpus=1, max_retries=WORKER_DEATHS_ALLOWED - 1)(run_job)
 
-    def results(self, jobs: list[EpisodeJob]) -> Iterator[dict[str, Any]]:
+    def results(self, jobs: list[EpisodeJob], halted: Halted = never) -> Iterator[dict[str, Any]]:
         ray = self._ray
         pending, in_flight = deque(jobs), {}
         while pending or in_flight:
+            if halted():
+                pending.clear()
+                if not in_flight:
+                    break
             while pending and len(in_flight) < self.workers:
                 job = pending.popleft()
                 in_flight[self._task.remote(job)] = job

@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import Any
 
 from navprobe.agent.config import AgentConfig
-from navprobe.agent.runner import is_error
+from navprobe.agent.runner import WORLD_CONNECTION, is_error
 from navprobe.core.camera import CameraConfig
 from navprobe.core.episode import EpisodeSpec
 from navprobe.core.trace_file import TRACE_FILE, read_trace
+from navprobe.envs.remote import EnvironmentConnectionError
 from navprobe.episodes.formats import episode_key, scene_name
 from navprobe.eval.costs import ModelPrice, trace_costs
 from navprobe.eval.env_slots import claim, split_env_spec
@@ -72,13 +73,18 @@ class EpisodeJob:
         ep = self.episode
         name = f"{_safe(scene_name(ep.scene_id))}__{_safe(ep.episode_id)}"
         s = self.settings
-        return f"episodes/{_safe(s.benchmark)}/{s.config_hash}/run{self.run}/{name}"
+        return f"{config_folder(s.benchmark, s.config_hash)}/run{self.run}/{name}"
 
     @property
     def seed(self) -> int:
         """Seed of this episode in this run: the same on every executor and every restart."""
         text = f"{self.settings.seed}/{self.run}/{episode_key(self.episode)}"
         return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
+
+
+def config_folder(benchmark: str, config_hash: str) -> str:
+    """The folder of one configuration's episodes, relative to the evaluation folder."""
+    return f"episodes/{_safe(benchmark)}/{config_hash}"
 
 
 def _safe(text: str) -> str:
@@ -102,7 +108,8 @@ def _environment(s: RunSettings, max_actions: int):
 
 
 def run_job(job: EpisodeJob) -> dict[str, Any]:
-    """Play `job` and return its result row (never raises)."""
+    """Play `job` and return its result row (never raises); a remote world's row names
+    the server that played it (`world`)."""
     start = time.perf_counter()
     folder = Path(job.settings.out) / job.folder
     try:
@@ -111,22 +118,39 @@ def run_job(job: EpisodeJob) -> dict[str, Any]:
         tb = traceback.format_exc(limit=8)
         where = folder / "error.txt"  # the agent's own traceback, when it crashed first
         note = f"; traceback in {where}" if where.is_file() else ""
-        error = f"{type(exc).__name__}: {exc}{note}"
-        return error_row(job, error, time.perf_counter() - start, tb)
+        if isinstance(exc, EnvironmentConnectionError):  # it names the server and the op
+            kind, error = WORLD_CONNECTION, str(exc)
+        else:
+            kind, error = "crash", f"{type(exc).__name__}: {exc}{note}"
+        row = error_row(job, error, time.perf_counter() - start, tb, kind)
+        return {**row, **_world(job.settings)}
     wall_s = time.perf_counter() - start
-    if is_error(metrics):  # a failed model call or a crash: an error, never a result
+    if is_error(metrics):  # a failed model call, a lost world or a crash: never a result
         kind = metrics.get("error_kind") or "crash"
         row = error_row(job, metrics.get("error") or metrics["ended_by"], wall_s, kind=kind)
-        return {**row, "ended_by": metrics["ended_by"], "costs": costs}
-    return {**_identity(job), "status": "done", **metrics, "costs": costs, **_finish(wall_s)}
+        row |= {"ended_by": metrics["ended_by"], "decisions": metrics["decisions"]}
+        return {**row, "costs": costs, **_world(job.settings)}
+    return {**_identity(job), "status": "done", **metrics, "costs": costs,
+            **_world(job.settings), **_finish(wall_s)}  # fmt: skip
 
 
 def error_row(job: EpisodeJob, error: str, wall_s: float = 0.0, tb: str = "",
               kind: str = "crash") -> dict[str, Any]:  # fmt: skip
     """The result row of a job that could not be evaluated; `error_kind` is "model",
-    "model_connection" (the model could not be reached) or "crash"."""
+    "model_connection" (the model could not be reached), WORLD_CONNECTION (nor the
+    world's server), UNSUPPORTED_WORLD or "crash"."""
     return {**_identity(job), "status": "error", "error": error, "error_kind": kind,
             "traceback": tb, **_finish(wall_s)}  # fmt: skip
+
+
+def _world(s: RunSettings) -> dict[str, str]:
+    """`{"world": address}`: the environment server this worker plays on ({} built in)."""
+    if s.env == "builtin":
+        return {}
+    try:
+        return {"world": claim(split_env_spec(s.env), Path(s.out))}
+    except RuntimeError:  # every server taken: the row's error says so
+        return {}
 
 
 def _finish(wall_s: float) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from pathlib import Path
 from navprobe.eval.cost_table import cost_table
 from navprobe.eval.labeller import Labeller
 from navprobe.eval.paired import difference_table, differences_summary
+from navprobe.eval.planned import shortfalls
 from navprobe.eval.report_writers import to_csv, to_latex, to_markdown
 from navprobe.eval.results import RESULTS_FILE, Group, group_results, read_results
 from navprobe.eval.retrieval_analysis import (
@@ -25,12 +26,13 @@ REPORT_DIR = "report"
 
 
 def build_report(folder: Path, labeller: Labeller) -> Report:
-    """Every table of `folder`; ValueError (one line, naming the file) for bad input."""
+    """Every table of `folder`, and warnings that qualify them (configurations with fewer
+    rows than planned first); ValueError (one line, naming the file) for bad input."""
     results = read_results(folder)
     if not results.rows:
         raise ValueError(f"{Path(folder) / RESULTS_FILE}: no finished episodes yet")
     groups = group_results(results.rows)
-    warnings = list(results.warnings)
+    warnings = [*shortfalls(Path(folder), results.rows), *results.warnings]
     tables = benchmark_tables(groups)
     tables.append(retrieval_section(Path(folder), groups, labeller, warnings))
     tables.append(cost_table(groups))
@@ -62,11 +64,12 @@ def retrieval_section(
 
 
 def write_report(report: Report, out: Path) -> list[Path]:
-    """Write `tables.md`, `tables.tex`, one `<table>.csv` per table and `metrics.json` (the
-    results tables' aggregates per benchmark and configuration, and the paired
-    differences from full) into `out`."""
+    """Write `tables.md` (the report's warnings, then the tables), `tables.tex`, one
+    `<table>.csv` per table and `metrics.json` (the results tables' aggregates per
+    benchmark and configuration, and the paired differences from full) into `out`."""
     out.mkdir(parents=True, exist_ok=True)
     head = f"# NavProbe report: {report.folder}\n\nQueries labelled by {report.labeller}.\n\n"
+    head += "".join(f"> warning: {w}\n\n" for w in report.warnings)
     files = {"tables.md": head + to_markdown(report.tables), "tables.tex": to_latex(report.tables)}
     files["metrics.json"] = json.dumps({"folder": str(report.folder),
                                         "benchmarks": report.metrics}, indent=2,

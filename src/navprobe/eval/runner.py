@@ -13,18 +13,20 @@ import dataclasses
 import json
 import os
 import tempfile
+from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from navprobe.agent.config import AgentConfig
-from navprobe.agent.runner import UNSUPPORTED_WORLD, config_hash
+from navprobe.agent.runner import UNSUPPORTED_WORLD, WORLD_CONNECTION, config_hash
 from navprobe.core.camera import CameraConfig
 from navprobe.core.episode import EpisodeSpec
 from navprobe.eval.costs import ModelPrice
 from navprobe.eval.executors import Executor
 from navprobe.eval.jobs import EpisodeJob, RunSettings
+from navprobe.eval.planned import write_plans
 from navprobe.eval.result_log import ResultLog, row_key
 from navprobe.eval.results import dedup
 from navprobe.provenance import code_digest
@@ -66,6 +68,7 @@ class Tally:
     done: int = 0
     successes: int = 0
     errors: int = 0
+    error_kinds: Counter[str] = field(default_factory=Counter)
     tokens: int = 0
     price_usd: float | None = 0.0
     priced: bool = True
@@ -73,6 +76,7 @@ class Tally:
     def add(self, row: dict[str, Any]) -> None:
         if row.get("status") != "done":
             self.errors += 1
+            self.error_kinds[str(row.get("error_kind") or "crash")] += 1
             return
         self.done += 1
         self.successes += bool(row.get("success"))
@@ -93,6 +97,10 @@ class Tally:
             parts.append(f"${self.price_usd:.2f}")
         return " · ".join(parts)
 
+    def kinds_text(self) -> str:
+        """`2 world_connection, 1 crash`: the error rows per kind, most first."""
+        return ", ".join(f"{n} {kind}" for kind, n in self.error_kinds.most_common())
+
 
 def _tokens(n: int) -> str:
     return f"{n / 1e6:.2f}M tok" if n >= 1e6 else f"{n / 1e3:.1f}k tok"
@@ -105,6 +113,7 @@ class EvalOutcome:
     written: list[dict[str, Any]] = field(default_factory=list)
     skipped: int = 0
     tally: Tally = field(default_factory=Tally)
+    planned: int = 0  # jobs in the plan: rows found done + jobs run now + jobs left
     aborted: str | None = None  # why the evaluation stopped before the last job
     abort_kind: str | None = None  # the error_kind that stopped it
 
@@ -166,44 +175,77 @@ def evaluate(
 
     Rows to resume that other code wrote (`provenance.code_digest`) raise `CodeChanged`
     unless `allow_code_change`: one table must not mix two versions of the agent unknowingly.
-    After `max_connection_failures` episodes in a row whose model could not be reached
-    (0: never), the evaluation stops (`EvalOutcome.aborted` says why): the rows already
-    written stay, and a rerun with `--retry-errors` continues once the model is back.
+    After `max_connection_failures` episodes in a row that could not reach the model, or
+    the same environment server (0: never), the evaluation stops (`EvalOutcome.aborted`
+    says why): no new episode starts, the rows of those in flight and of every finished
+    one stay, and a rerun with `--retry-errors` continues once the model or server is back.
+    Each configuration's plan (runs, episodes) is written for `report` (see `planned`).
     """
     if runs < 1:
         raise ValueError(f"--runs must be at least 1, got {runs}")
     log = ResultLog(out)
     try:
         write_configs(out, settings)
+        write_plans(out, settings, episodes, runs)
         every = plan_jobs(settings, episodes, runs, done=set())
         wanted = {j.key for j in every}
         kept = [r for r in dedup(log.rows()) if row_key(r) in wanted]
         kept = [r for r in kept if r["status"] == "done" or not retry_errors]
         if not allow_code_change:
             refuse_other_code(out, kept)
-        outcome = EvalOutcome(skipped=len(kept))
+        outcome = EvalOutcome(skipped=len(kept), planned=len(every))
         for row in kept:
             outcome.tally.add(row)
         done = {row_key(r) for r in kept}
         jobs = [j for j in every if j.key not in done]
         if on_start:
             on_start(len(jobs), outcome.tally)
-        unreachable = 0
-        for row in executor.results(jobs):
+        streaks: Counter[str] = Counter()
+        for row in executor.results(jobs, halted=lambda: outcome.aborted is not None):
             log.append(row)
             outcome.written.append(row)
             outcome.tally.add(row)
             if on_row:
                 on_row(row, outcome.tally)
-            if row.get("error_kind") == UNSUPPORTED_WORLD:  # every episode would be refused
-                outcome.aborted, outcome.abort_kind = str(row["error"]), UNSUPPORTED_WORLD
-                break
-            unreachable = unreachable + 1 if row.get("error_kind") == "model_connection" else 0
-            if max_connection_failures and unreachable >= max_connection_failures:
-                outcome.aborted = (f"{unreachable} episodes in a row could not reach the model "
-                                   f"(last: {row['error']})")  # fmt: skip
-                outcome.abort_kind = "model_connection"
-                break
+            if outcome.aborted is None:
+                outcome.aborted = _why_stop(row, streaks, max_connection_failures)
+                outcome.abort_kind = row["error_kind"] if outcome.aborted else None
         return outcome
     finally:
         log.close()
+
+
+def _why_stop(row: dict[str, Any], streaks: Counter[str], limit: int) -> str | None:
+    """Why `row` stops the evaluation, or None. `streaks` counts the episodes in a row
+    that could not reach the model ("model") and, per address, each environment server."""
+    kind = row.get("error_kind")
+    if kind == UNSUPPORTED_WORLD:  # every episode would be refused
+        return str(row["error"])
+    streaks["model"] = streaks["model"] + 1 if kind == "model_connection" else 0
+    world = row.get("world", "the world")  # the server this row's worker played on
+    streaks[world] = streaks[world] + 1 if kind == WORLD_CONNECTION else 0
+    counted = streaks["model"] if kind == "model_connection" else streaks[world]
+    if not limit or kind not in ("model_connection", WORLD_CONNECTION) or counted < limit:
+        return None
+    what = "the model" if kind == "model_connection" else f"the environment server {world}"
+    last = str(row["error"]).removeprefix(f"environment server {world}: ")
+    return f"{counted} episodes in a row could not reach {what} (last: {last})"
+
+
+def ending_line(outcome: EvalOutcome) -> str | None:
+    """The one line `eval` ends with, exiting 1, when an episode of the evaluation ended
+    by error or it stopped early: how many, which kinds, and how to go on; else None."""
+    t = outcome.tally
+    if not t.errors and not outcome.aborted:
+        return None
+    left = outcome.planned - t.done - t.errors
+    counts = f"{t.errors} of {outcome.planned} ({t.kinds_text()})"
+    counts += f", {left} not run" if left > 0 else ""
+    every = outcome.written and all(r["status"] == "error" for r in outcome.written)
+    counts = f"{'every episode of this run' if every else 'episodes'} ended by error: {counts}"
+    if outcome.abort_kind in ("model_connection", WORLD_CONNECTION):
+        who = "model" if outcome.abort_kind == "model_connection" else "server"
+        return (f"stopped: {outcome.aborted}; {counts}; when the {who} answers again, rerun "
+                "the same command with --retry-errors")  # fmt: skip
+    stopped = f"stopped: {outcome.aborted}; " if outcome.aborted else ""
+    return f"{stopped}{counts}; fix that, then rerun the same command with --retry-errors"

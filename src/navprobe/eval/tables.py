@@ -6,8 +6,8 @@ mean over runs ± the sample std over runs ("–" for one run). OSR, SR, SPL, nD
 are printed in percent, as the paper does. Episodes with `status == "error"` (could not
 be evaluated) count as failures in the success-based metrics (OSR, SR, SPL, SDTW: 0),
 are excluded from the distance and path-fidelity means (NE, nDTW, DTG), and are always
-reported as a count. Paper figures (spec section 11) are added as labelled rows/columns
-for R2R-CE, RxR-CE and HM3D-ObjectNav.
+reported as a count, in the column beside SR. Paper figures (spec section 11) are added
+as labelled rows/columns for R2R-CE, RxR-CE and HM3D-ObjectNav.
 """
 
 from __future__ import annotations
@@ -100,16 +100,20 @@ def metric_stat(group: Group, metric: Metric) -> Stat | None:
 
 
 def results_table(benchmark: str, groups: Sequence[Group]) -> Table:
-    """One row per configuration of `benchmark` (and the paper's row, when it has one)."""
+    """One row per configuration of `benchmark` (and the paper's row, when it has one);
+    the error count stands beside SR, so that no terminal part shows SR without it."""
     metrics = metrics_for(groups[0].kind)
-    header = ["configuration", *(m.name for m in metrics), "runs", "episodes/run", "errors"]
-    rows: list[list[Cell]] = [
-        [g.label, *(metric_stat(g, m) for m in metrics), *_counts(g)] for g in groups
-    ]
+    header = ["configuration", *beside_sr(metrics, [m.name for m in metrics], "errors"),
+              "runs", "episodes/run"]  # fmt: skip
+    rows: list[list[Cell]] = []
+    for g in groups:
+        runs, per_run, errors = _counts(g)
+        stats = [metric_stat(g, m) for m in metrics]
+        rows.append([g.label, *beside_sr(metrics, stats, errors), runs, per_run])
     paper = PAPER.get((benchmark, "full"))
     if paper:
-        figures = [_paper(paper, m) for m in metrics]
-        rows.append(["paper (NavProbe, full)", *figures, PAPER_RUNS, PAPER_EPISODES, None])
+        figures = beside_sr(metrics, [_paper(paper, m) for m in metrics], None)
+        rows.append(["paper (NavProbe, full)", *figures, PAPER_RUNS, PAPER_EPISODES])
     title = f"{benchmark}: results{_within(groups)}"
     return Table(f"results_{table_slug(benchmark)}", title, header, rows, ERROR_NOTE)
 
@@ -123,20 +127,25 @@ def ablation_table(benchmark: str, groups: Sequence[Group]) -> Table | None:
     cited = [
         m for m in metrics if any(m.key in PAPER.get((benchmark, g.ablation), {}) for g in groups)
     ]
-    header = ["ablation", "reasoner", *(m.name for m in metrics), "runs", "errors"]
-    header += [f"paper {m.name}" for m in cited]
+    header = ["ablation", "reasoner", *beside_sr(metrics, [m.name for m in metrics], "errors"),
+              "runs", *(f"paper {m.name}" for m in cited)]  # fmt: skip
     rows: list[list[Cell]] = []
     ordered = sorted(groups, key=lambda g: (ablation_rank(g.ablation), g.reasoner, g.config_hash))
     for g in ordered:
         paper = PAPER.get((benchmark, g.ablation), {})
         stats = [metric_stat(g, m) for m in metrics]
         runs, _, errors = _counts(g)
-        rows.append(
-            [g.ablation, g.reasoner, *stats, runs, errors, *(_paper(paper, m) for m in cited)]
-        )
+        rows.append([g.ablation, g.reasoner, *beside_sr(metrics, stats, errors), runs,
+                     *(_paper(paper, m) for m in cited)])  # fmt: skip
     title = f"{benchmark}: ablations{_within(groups)}"
     names = tuple(g.label for g in ordered)
     return Table(f"ablation_{table_slug(benchmark)}", title, header, rows, ERROR_NOTE, names)
+
+
+def beside_sr(metrics: Sequence[Metric], cells: Sequence[Cell], errors: Cell) -> list[Cell]:
+    """The metric `cells` with `errors` inserted right after SR's."""
+    k = [m.name for m in metrics].index("SR") + 1
+    return [*cells[:k], errors, *cells[k:]]
 
 
 def success_radii(groups: Sequence[Group]) -> list[float]:
