@@ -358,6 +358,7 @@ class ChatEmulation(FakeOpenAIServer):
         self.served: list[Served] = []
         self.failures: list[BaseException] = []
         self._chat_count = 0
+        self._prefixes: list[list[tuple]] = []  # the segments of every request served
 
     def respond_to(self, received: Received) -> Scripted:
         """Record a POST and answer it as the profile's provider would."""
@@ -699,7 +700,8 @@ class ChatEmulation(FakeOpenAIServer):
             "total_tokens": prompt + completion,
         }
         if self.profile.usage_details:
-            usage["prompt_tokens_details"] = {"cached_tokens": 0, "audio_tokens": 0}
+            cached = min(self._cached_tokens(request), prompt)
+            usage["prompt_tokens_details"] = {"cached_tokens": cached, "audio_tokens": 0}
             usage["completion_tokens_details"] = {
                 "reasoning_tokens": reasoning,
                 "audio_tokens": 0,
@@ -707,6 +709,15 @@ class ChatEmulation(FakeOpenAIServer):
                 "rejected_prediction_tokens": 0,
             }
         return usage
+
+    def _cached_tokens(self, request: _Request) -> int:
+        """OpenAI's automatic prompt caching: the longest prefix this request shares with
+        an earlier one, counted only from 1024 tokens on and in steps of 128."""
+        segments = prompt_segments(request.body)
+        with self._lock:
+            shared = max((shared_tokens(segments, s) for s in self._prefixes), default=0)
+            self._prefixes.append(segments)
+        return 0 if shared < CACHE_MIN_TOKENS else shared - (shared - CACHE_MIN_TOKENS) % 128
 
     def _limit(self, body: dict[str, Any]) -> tuple[str | None, int | None]:
         """The completion limit the provider reads: (parameter, value), or (None, None)."""
@@ -844,6 +855,48 @@ def _jpeg_dimensions(data: bytes) -> tuple[int, int] | None:
             return width, height
         i += 2 + length
     return None
+
+
+CACHE_MIN_TOKENS = 1024
+
+
+def prompt_segments(body: dict[str, Any]) -> list[tuple]:
+    """A request's prompt in order as segments: ("role", r) per message, ("text", t) per
+    text part, ("image", url, tokens) per image (tokens by the gpt-4o tile formula)."""
+    out: list[tuple] = []
+    for m in body["messages"]:
+        out.append(("role", m["role"]))
+        parts = m["content"] if isinstance(m["content"], list) else [m["content"]]
+        for p in parts:
+            if isinstance(p, str) or p.get("type") == "text":
+                out.append(("text", p if isinstance(p, str) else p["text"]))
+            else:
+                url = str(p["image_url"].get("url", ""))
+                size = _image_size(url) or (512, 512)
+                image = _Image(p["image_url"].get("detail"), *size)
+                out.append(("image", url, _openai_image_tokens(image)))
+    return out
+
+
+def shared_tokens(a: list[tuple], b: list[tuple]) -> int:
+    """Tokens of the longest common prefix of two prompts' segments (text at 4
+    characters a token, images whole)."""
+    chars, tokens = 0, 0
+    for x, y in zip(a, b, strict=False):
+        if x == y:
+            chars += len(x[1]) if x[0] == "text" else 0
+            tokens += x[2] if x[0] == "image" else 0
+            continue
+        if x[0] == y[0] == "text":
+            chars += _common_chars(x[1], y[1])
+        break
+    return tokens + chars // 4
+
+
+def _common_chars(a: str, b: str) -> int:
+    """The length of the longest common prefix of two strings."""
+    n = min(len(a), len(b))
+    return next((i for i in range(n) if a[i] != b[i]), n)
 
 
 def _openai_image_tokens(image: _Image) -> int:

@@ -333,6 +333,25 @@ def test_openai_reasoning_serves_a_valid_request():
     assert api.refusals == []
 
 
+def test_openai_reasoning_caches_a_repeated_prefix_from_1024_tokens_in_steps_of_128():
+    rules = "rule: reply in JSON. " * 300  # 6,300 characters: 1,575 tokens
+    first = [{"role": "system", "content": rules}, {"role": "user", "content": f"{GRID}. 1"}]
+    again = [first[0], {"role": "user", "content": f"{GRID}. 2"}]
+    short = [{"role": "system", "content": rules[:2000]}, first[1]]
+    with ChatEmulation("openai-reasoning") as api:
+        cold = ask(api, messages=first, max_completion_tokens=4000)
+        warm = ask(api, messages=again, max_completion_tokens=4000)
+        small = ask(api, messages=[{"role": "system", "content": "x" * 2000}, first[1]],
+                    max_completion_tokens=4000)  # fmt: skip
+        cut = ask(api, messages=short, max_completion_tokens=4000)
+    assert cold.usage.prompt_tokens_details.cached_tokens == 0  # nothing seen before
+    shared = (len(rules) + len(GRID) + 2) // 4  # the rules, then the grid up to ". "
+    cached = warm.usage.prompt_tokens_details.cached_tokens
+    assert cached % 128 == 0 and shared - 128 < cached <= shared
+    assert small.usage.prompt_tokens_details.cached_tokens == 0  # 500 tokens: below 1024
+    assert cut.usage.prompt_tokens_details.cached_tokens == 0  # 500 tokens shared only
+
+
 def test_openai_reasoning_lists_and_retrieves_models():
     with ChatEmulation("openai-reasoning") as api:
         ids = [m.id for m in client(api).models.list()]

@@ -163,6 +163,22 @@ def test_costs_count_calls_per_role_and_price_only_what_was_sent(tmp_path):
     assert trace_costs(steps, {})["price_usd"] is None  # model not in the table: unknown
 
 
+def test_cached_prompt_tokens_are_counted_and_priced_at_the_cached_rate(tmp_path):
+    steps = [{"model_calls": [
+        {"role": "executive", "model": "m", "prompt_tokens": 1000, "cached_tokens": 768,
+         "completion_tokens": 100},
+        {"role": "grounder", "model": "m", "prompt_tokens": 400, "completion_tokens": 10},
+    ]}]  # fmt: skip
+    (tmp_path / "p.yaml").write_text("m: {prompt: 2.0, cached_prompt: 0.2, completion: 10.0}\n")
+    costs = trace_costs(steps, load_prices(tmp_path / "p.yaml"))
+    assert costs["cached_tokens"] == 768 and costs["by_role"]["executive"]["cached_tokens"] == 768
+    sent = (1000 - 768) * 2.0 + 768 * 0.2 + 400 * 2.0
+    assert costs["price_usd"] == pytest.approx((sent + 110 * 10.0) / 1e6, abs=1e-6)  # rounded
+    (tmp_path / "q.yaml").write_text("m: {prompt: 2.0, completion: 10.0}\n")  # no cached rate
+    full = trace_costs(steps, load_prices(tmp_path / "q.yaml"))["price_usd"]
+    assert full == pytest.approx((1400 * 2.0 + 110 * 10.0) / 1e6, abs=1e-6)
+
+
 @pytest.mark.parametrize(
     "text, message",
     [("m: {prompt: -1, completion: 1}", "greater than or equal"), ("[1, 2", "not valid"),

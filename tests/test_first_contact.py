@@ -85,6 +85,8 @@ def test_the_papers_model_file_on_gpt_5_5(tmp_path, episode):
     calls = [c for step in read_trace(tmp_path) for c in step["model_calls"]]
     assert all(c["reasoning_tokens"] for c in calls)
     assert all(c["completion_tokens"] > c["reasoning_tokens"] for c in calls)
+    served = [s.usage["prompt_tokens_details"]["cached_tokens"] for s in api.served]
+    assert [c["cached_tokens"] for c in calls] == served and any(served)  # as reported
 
 
 def test_a_reply_cut_by_reasoning_is_retried_with_a_limit_kept_for_the_role(tmp_path, episode):

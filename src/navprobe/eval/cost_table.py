@@ -1,7 +1,8 @@
 """Model cost per configuration and role, from the `costs` of the result rows.
 
-Per role (and "all"): calls, prompt and completion tokens as the mean per episode and
-the total per run (mean ± sample std over runs). Price (USD) is shown on the "all" row
+Per role (and "all"): calls, prompt tokens, the cached share of them (served from the
+provider's prefix cache) and completion tokens as the mean per episode and the total
+per run (mean ± sample std over runs). Price (USD) is shown on the "all" row
 when every episode of the configuration has a `price_usd`; otherwise "–". Rows without
 `costs` (an episode that could not start) count as episodes with no calls.
 """
@@ -15,7 +16,7 @@ from navprobe.eval.results import Group, Row
 from navprobe.eval.tables import over_runs
 from navprobe.viz.table_model import Cell, Num, Table
 
-COUNTS = ("calls", "prompt_tokens", "completion_tokens")
+COUNTS = ("calls", "prompt_tokens", "cached_tokens", "completion_tokens")
 ALL = "all"
 
 
@@ -52,8 +53,8 @@ def group_cost_rows(group: Group) -> list[list[Cell]]:
 def cost_table(groups: Sequence[Group]) -> Table:
     """Costs of every configuration."""
     header = ["configuration", "role", "calls/episode", "prompt tok/episode",
-              "completion tok/episode", "calls/run", "prompt tok/run", "completion tok/run",
-              "USD/episode", "USD/run"]  # fmt: skip
+              "cached tok/episode", "completion tok/episode", "calls/run", "prompt tok/run",
+              "cached tok/run", "completion tok/run", "USD/episode", "USD/run"]  # fmt: skip
     rows = [r for g in groups for r in group_cost_rows(g)]
     note = "Per episode: mean over episodes; per run: total, mean ± sample std over runs."
     return Table("costs", "Model calls and tokens", header, rows, note)

@@ -314,6 +314,7 @@ class _Call(Generic[T]):
         choice, usage = response.choices[0], response.usage
         message = choice.message
         details = getattr(usage, "completion_tokens_details", None)
+        prompt_details = getattr(usage, "prompt_tokens_details", None)
         return Completion(
             text=message.content if message else None,
             finish_reason=choice.finish_reason,
@@ -321,6 +322,7 @@ class _Call(Generic[T]):
             completion_tokens=usage.completion_tokens if usage else None,
             reasoning_tokens=getattr(details, "reasoning_tokens", None),
             refusal=getattr(message, "refusal", None) or None,
+            cached_tokens=getattr(prompt_details, "cached_tokens", None),
         )
 
     def _request(self, mode: StructuredMode, max_tokens: int, token_param: str) -> dict[str, Any]:
@@ -413,6 +415,7 @@ def _filled(
         prompt_tokens=got.prompt_tokens,
         completion_tokens=got.completion_tokens,
         reasoning_tokens=got.reasoning_tokens,
+        cached_tokens=got.cached_tokens,
         latency_s=latency,
         cache_hit=hit,
         finish_reason=got.finish_reason,

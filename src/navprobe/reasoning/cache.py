@@ -49,9 +49,11 @@ class CacheMiss(LookupError):
 class Completion:
     """A model reply as received: raw text, finish reason and token usage.
 
-    `completion_tokens` includes `reasoning_tokens` (as servers report them); `refusal`
-    is the model's refusal text, when it refused instead of answering. Neither the
-    reasoning tokens nor refusals are cached (a replayed reply costs no tokens).
+    `completion_tokens` includes `reasoning_tokens` (as servers report them);
+    `cached_tokens` are the prompt tokens the provider served from its prefix cache
+    (included in `prompt_tokens`); `refusal` is the model's refusal text, when it
+    refused instead of answering. Neither the reasoning nor the cached tokens nor
+    refusals are stored here (a replayed reply costs no tokens).
     """
 
     text: str | None
@@ -60,6 +62,7 @@ class Completion:
     completion_tokens: int | None = None
     reasoning_tokens: int | None = None
     refusal: str | None = None
+    cached_tokens: int | None = None
 
 
 def canonical_json(value: Any) -> str:

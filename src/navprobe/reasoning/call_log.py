@@ -32,7 +32,7 @@ IMAGE_DIR = "calls"
 HASH_CHARS = 16
 RECORD_FIELDS = ("role", "model", "attempt", "structured", "token_param", "max_tokens",
                  "request_key", "cache_hit")  # fmt: skip
-USAGE_FIELDS = ("prompt_tokens", "completion_tokens", "reasoning_tokens")
+USAGE_FIELDS = ("prompt_tokens", "completion_tokens", "reasoning_tokens", "cached_tokens")
 
 
 def image_name(image: EncodedImage) -> str:

@@ -32,7 +32,8 @@ class AttemptRecord:
     `call_id` the attempt's line in the episode's call log (`call_log`; None when none is
     kept, and in traces written before it existed).
     Token counts are None when the server reports no usage; `completion_tokens`
-    includes `reasoning_tokens`.
+    includes `reasoning_tokens`, `prompt_tokens` includes `cached_tokens` (served from
+    the provider's prefix cache, billed at its cached rate).
     """
 
     role: str
@@ -45,6 +46,7 @@ class AttemptRecord:
     prompt_tokens: int | None = None
     completion_tokens: int | None = None
     reasoning_tokens: int | None = None
+    cached_tokens: int | None = None
     latency_s: float = 0.0
     cache_hit: bool = False
     finish_reason: str | None = None
