@@ -167,7 +167,7 @@ def test_a_report_never_replaces_files_it_did_not_write(tmp_path):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "tables.md").write_text("the user's")
-    with pytest.raises(ValueError, match="not empty"), claimed(mine, REPORT, force=False):
+    with pytest.raises(ValueError, match="was not written"), claimed(mine, REPORT, force=False):
         pass
     other = tmp_path / "run"
     with claimed(other, RUN, force=False):

@@ -16,12 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from navprobe.eval.result_log import row_key
+from navprobe.eval.result_log import RESULTS_FILE, row_key, row_problem
 
-RESULTS_FILE = "results.jsonl"
 ABLATIONS = ("full", "no_task_state", "no_ekm", "no_retrieval_no_ekm", "full_graph")  # spec 8
-KEY_FIELDS = {"config_hash": str, "run": int, "episode_key": str, "benchmark": str,
-              "kind": str, "ablation": str, "status": str}  # fmt: skip
 Row = dict[str, Any]
 
 
@@ -137,29 +134,12 @@ def _parse_lines(path: Path, lines: list[str]) -> tuple[list[Row], list[str]]:
     for i, line in enumerate(lines):
         if not line.strip():
             continue
-        try:
-            value = json.loads(line)
-        except json.JSONDecodeError as e:
-            if i == last:
-                warnings.append(f"{path}:{i + 1}: skipped a torn last line (an interrupted run)")
-                continue
-            raise ValueError(
-                f"{path}:{i + 1}: not valid JSON ({e.msg}, column {e.colno})"
-            ) from None
-        try:
-            rows.append(_checked(value))
-        except ValueError as e:
-            raise ValueError(f"{path}:{i + 1}: {e}") from None
+        problem = row_problem(line)
+        if problem is None:
+            rows.append(json.loads(line))
+        elif i == last and problem.startswith("not valid JSON"):
+            warnings.append(f"{path}:{i + 1}: skipped a torn last line (an interrupted run)")
+        else:
+            raise ValueError(f"{path}:{i + 1}: {problem} (`navprobe eval --skip-corrupt` on "
+                             "the folder sets such lines aside)")  # fmt: skip
     return rows, warnings
-
-
-def _checked(row: Any) -> Row:
-    if not isinstance(row, dict):
-        raise ValueError(f"expected a JSON object, got {type(row).__name__}")
-    for name, kind in KEY_FIELDS.items():
-        value = row.get(name)
-        if not isinstance(value, kind) or isinstance(value, bool):
-            raise ValueError(f"field {name!r} must be a {kind.__name__}, got {value!r}")
-    if row["status"] not in ("done", "error"):
-        raise ValueError(f"field 'status' must be 'done' or 'error', got {row['status']!r}")
-    return row
