@@ -55,7 +55,9 @@ def evaluate(
     token_param: str = mo.TOKEN_PARAM,
     structured: str = mo.STRUCTURED,
     max_connection_failures: int = typer.Option(
-        5, help="stop after this many episodes in a row that cannot reach the model (0: never)"
+        5,
+        help="stop after this many episodes in a row that cannot reach the model, or one "
+        "environment server (0: never)",
     ),
     ablation: str = typer.Option("full", help=f"comma-separated: {ABLATION_HELP}"),
     cache: str = typer.Option("off", help="model cache: off | readwrite | replay"),
@@ -63,14 +65,16 @@ def evaluate(
     prices: Path = typer.Option(None, help="YAML {model: {prompt, completion}} in USD/1M tok"),
     max_decisions: int = typer.Option(40, help="decision budget per episode"),
     max_actions: int = typer.Option(500, help="action budget per episode"),
-    index_geometry: bool = INDEX_GEOMETRY,
+    index_geometry: bool = typer.Option(False, "--index-geometry", help=INDEX_GEOMETRY.help),
     resolution: str = typer.Option("960x540", help="camera WIDTHxHEIGHT"),
     seed: int = typer.Option(DEFAULT_SEED, help="base seed (detector noise, random baseline)"),
     env: str = typer.Option("builtin", help="builtin, or remote://HOST:PORT,... (one per worker)"),
     env_timeout: float = typer.Option(60.0, help="seconds allowed per remote operation"),
     detector: str = typer.Option("sensor", help="landmark detector: sensor | yolo-world"),
     yolo_weights: Path = typer.Option(None, help="YOLO-World weights file (--detector yolo-world)"),
-    retry_errors: bool = typer.Option(False, help="run again the episodes recorded as errors"),
+    retry_errors: bool = typer.Option(
+        False, "--retry-errors", help="run again the episodes recorded as errors"
+    ),
     skip_corrupt: bool = typer.Option(
         False,
         "--skip-corrupt",
@@ -78,7 +82,9 @@ def evaluate(
         "their episodes again",
     ),
     allow_code_change: bool = typer.Option(
-        False, help="resume a folder whose rows another version of navprobe wrote (mixes them)"
+        False,
+        "--allow-code-change",
+        help="resume a folder whose rows another version of navprobe wrote (mixes them)",
     ),
     out: Path = typer.Option(Path("runs/eval"), help="evaluation folder (results are appended)"),
     force: bool = FORCE,
@@ -154,6 +160,7 @@ def _say_hash(config: Path, settings) -> None:
 
 def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures: int,
          allow_code_change: bool) -> None:  # fmt: skip
+    from navprobe.eval.runner import ending_line
     from navprobe.eval.runner import evaluate as run_evaluation
 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -193,12 +200,6 @@ def _run(plan, runs: int, out: Path, retry_errors: bool, max_connection_failures
     done = f"{len(outcome.written)} episodes run, {outcome.skipped} already done"
     console.print(f"{done}: {outcome.tally.text()}; tables: navprobe report {out}",
                   highlight=False)  # fmt: skip
-    failed = [r for r in outcome.written if r.get("status") != "done"]
-    if outcome.written and len(failed) == len(outcome.written) and not outcome.aborted:
-        raise fail(f"every episode of this run ended by error (last: {failed[-1]['error']}); "
-                   "fix that, then rerun the command with --retry-errors", 1)  # fmt: skip
-    if outcome.aborted and outcome.abort_kind != "model_connection":
-        raise fail(f"stopped: {outcome.aborted}", 1)
-    if outcome.aborted:
-        raise fail(f"stopped: {outcome.aborted}; when the model answers again, rerun the "
-                   "command with --retry-errors", 1)  # fmt: skip
+    ending = ending_line(outcome)
+    if ending:  # any episode ended by error, or the evaluation stopped early
+        raise fail(ending, 1)
