@@ -326,3 +326,45 @@ def test_report_command_bad_input_is_one_line(tmp_path, case):
     word = {"missing": "nowhere", "no_results": "results.jsonl", "corrupt": "results.jsonl:1",
             "bad_labeller": "--labeller"}[case]  # fmt: skip
     assert word in err
+
+
+# -- the terminal --------------------------------------------------------------------------
+def _printed(folder: Path, width: int) -> str:
+    from rich.console import Console
+
+    from navprobe.eval.console_tables import print_tables
+
+    console = Console(width=width, file=io.StringIO(), emoji=False)
+    print_tables(build_report(folder, RuleLabeller()).tables, console, "tables.md")
+    return console.file.getvalue()
+
+
+def test_terminal_parts_keep_the_role_errors_beside_sr_and_titles_whole(folder):
+    from navprobe.eval.console_tables import keyed, short_keys, split
+
+    tables = build_report(folder, RuleLabeller()).tables
+    keys = short_keys(tables)
+    costs = split(keyed(_table(tables, "costs"), keys), 80)
+    assert len(costs) > 1 and all(p.header[:2] == ["config", "role"] for p in costs)
+    first = split(keyed(_table(tables, "results_r2r_ce"), keys), 80)[0]
+    assert first.header.index("errors") == first.header.index("SR") + 1
+    text = _printed(folder, 80)
+    for part in costs:  # each title on a line of its own, whole
+        assert f"\n{part.title}\n" in text
+    assert max(len(line) for line in text.splitlines()) <= 80
+
+
+def test_report_says_first_which_configuration_has_fewer_rows_than_planned(folder):
+    plan = {"benchmark": "R2R-CE", "ablation": "full", "config_hash": "a" * 4, "runs": 3,
+            "episodes": ["s#1", "s#2", "s#3"]}  # fmt: skip
+    where = folder / "episodes" / "R2R-CE" / "aaaa"
+    where.mkdir(parents=True)
+    (where / "plan.json").write_text(json.dumps(plan))
+    warnings = build_report(folder, RuleLabeller()).warnings
+    assert warnings[0] == ("R2R-CE · full · aaaa: 6 of the 9 planned episodes have a row "
+                           "(3 episodes x 3 runs): its evaluation stopped early or is still "
+                           "running; rerun the same `navprobe eval` command to finish "
+                           "it")  # fmt: skip
+    res = CliRunner().invoke(app, ["report", str(folder)])
+    assert res.exit_code == 0 and res.stderr.startswith(f"warning: {warnings[0]}")
+    assert f"> warning: {warnings[0]}" in (folder / "report" / "tables.md").read_text()

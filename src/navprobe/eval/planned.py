@@ -48,11 +48,11 @@ def shortfalls(folder: Path, rows: Iterable[dict[str, Any]]) -> list[str]:
         wanted = {(h, r, b, k) for r in range(plan["runs"]) for k in plan["episodes"]}
         found = len(wanted & have)
         if found < len(wanted):
+            runs = f"{plan['runs']} run{'s' if plan['runs'] != 1 else ''}"
             lines.append(f"{b} · {plan['ablation']} · {h[:8]}: {found} of the {len(wanted)} "
-                         f"planned episodes have a row ({plan['runs']} runs x "
-                         f"{len(plan['episodes'])}): its evaluation stopped early or is "
-                         "still running; rerun the same `navprobe eval` command to finish "
-                         "it")  # fmt: skip
+                         f"planned episodes have a row ({len(plan['episodes'])} episodes x "
+                         f"{runs}): its evaluation stopped early or is still running; rerun "
+                         "the same `navprobe eval` command to finish it")  # fmt: skip
     return lines
 
 
