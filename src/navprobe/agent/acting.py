@@ -22,7 +22,12 @@ from navprobe.agent.state import EpisodeMemory, Place, StepRecord
 from navprobe.agent.trace import pose_row
 from navprobe.core.observation import DIRECTIONS
 from navprobe.envs.base import Environment
-from navprobe.mapping.fss import Candidate, sample_candidates, sample_stop_candidates
+from navprobe.mapping.fss import (
+    Candidate,
+    CandidateSearch,
+    sample_candidates,
+    sample_stop_candidates,
+)
 from navprobe.mapping.overlays import BevEdge, BevTwin, draw_bev_twin, draw_views
 from navprobe.memory.bev_overview import bev_overview_twin
 from navprobe.memory.ekm import apply_operations, ekm_context
@@ -85,9 +90,10 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
     says `candidates_near_visited`)."""
     node = mem.graph.nodes[place.node_id]
     visited = {n: p.pose.position for n, p in mem.graph.nodes.items() if n != place.node_id}
-    cands = sample_candidates(mem.occupancy, place.views, node.pose, visited)
+    search = CandidateSearch(mem.occupancy, place.views, node.pose)
+    cands = search.candidates(visited)
     if not cands and visited:
-        cands = sample_candidates(mem.occupancy, place.views, node.pose)
+        cands = search.candidates()
         step.data["candidates_near_visited"] = bool(cands)
     boxes: dict[int, list] = {}
     for det in node.detections:

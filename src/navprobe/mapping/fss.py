@@ -73,26 +73,56 @@ def sample_candidates(
     `visited_nodes` maps node ids to world positions (x, y, z); `extra_traversable` is a
     mask of the agent level's grid forced traversable (see the module notes).
     """
-    cfg = config or FssConfig()
-    agent = agent_pose.xyz
-    grid, trav, planner = _search(occupancy, agent, cfg, extra_traversable)
-    level = occupancy.find_level(agent[1])
-    visited = [
-        np.asarray(p, float)
-        for p in (visited_nodes or {}).values()
-        if occupancy.find_level(p[1]) == level
-    ]
-    chosen: list[Candidate] = []
-    for anchor in _anchors(grid, trav, occupancy, cfg):
-        goal = planner.snap(anchor.xz, cfg.anchor_snap_m)
-        path = None if goal is None else planner.path_to(np.array([goal[0], agent[1], goal[1]]))
-        found = None if path is None else _walk_back(path, views, agent, anchor.source, cfg)
-        if found is None or _crowded(found, chosen, visited, grid, cfg):
-            continue
-        chosen.append(found)
-        if len(chosen) == cfg.max_candidates:
-            break
-    return _labelled(chosen)
+    search = CandidateSearch(occupancy, views, agent_pose, config, extra_traversable)
+    return search.candidates(visited_nodes)
+
+
+class CandidateSearch:
+    """One FSS search at a pose: the planner, the anchors and each anchor's walked-back
+    point, computed once (on first need) for every selection of candidates made from it
+    (with and without the visited places, say); the map must not change meanwhile."""
+
+    def __init__(self, occupancy: OccupancyMap, views: Sequence[View], agent_pose: Pose,
+                 config: FssConfig | None = None,
+                 extra_traversable: np.ndarray | None = None):  # fmt: skip
+        self.cfg = config or FssConfig()
+        self._occupancy, self._views, self._agent = occupancy, views, agent_pose.xyz
+        self._grid, trav, self._planner = _search(occupancy, self._agent, self.cfg,
+                                                  extra_traversable)  # fmt: skip
+        self._anchors = _anchors(self._grid, trav, occupancy, self.cfg)
+        self._found: dict[int, Candidate | None] = {}  # anchor index -> its walked-back point
+
+    def candidates(self, visited_nodes: Mapping[str, Sequence[float]] | None = None,
+                   ) -> list[Candidate]:  # fmt: skip
+        """`sample_candidates`' candidates, away from `visited_nodes` (id -> world x, y, z)."""
+        cfg, occupancy = self.cfg, self._occupancy
+        level = occupancy.find_level(self._agent[1])
+        visited = [
+            np.asarray(p, float)
+            for p in (visited_nodes or {}).values()
+            if occupancy.find_level(p[1]) == level
+        ]
+        chosen: list[Candidate] = []
+        for k in range(len(self._anchors)):
+            found = self._walked(k)
+            if found is None or _crowded(found, chosen, visited, self._grid, cfg):
+                continue
+            chosen.append(found)
+            if len(chosen) == cfg.max_candidates:
+                break
+        return _labelled(chosen)
+
+    def _walked(self, k: int) -> Candidate | None:
+        """Anchor `k`'s candidate (unlabelled), or None when no acceptable point leads there."""
+        if k not in self._found:
+            anchor, planner, agent = self._anchors[k], self._planner, self._agent
+            goal = planner.snap(anchor.xz, self.cfg.anchor_snap_m)
+            path = None if goal is None else planner.path_to(np.array([goal[0], agent[1], goal[1]]))
+            found = None
+            if path is not None:
+                found = _walk_back(path, self._views, agent, anchor.source, self.cfg)
+            self._found[k] = found
+        return self._found[k]
 
 
 def sample_stop_candidates(
@@ -149,13 +179,20 @@ def _anchors(grid: FloorGrid, trav: np.ndarray, occupancy: OccupancyMap,
 
 
 def _suppress(points: np.ndarray, cfg: FssConfig, limit: int) -> list[np.ndarray]:
-    """Greedy non-maximum suppression of points (N, 2) in priority order."""
+    """Greedy non-maximum suppression of points (N, 2) in priority order: a point is kept
+    when no point kept before it lies within `anchor_nms_m`, at most `limit` of them."""
     kept: list[np.ndarray] = []
-    for p in points:
-        if not kept or np.hypot(*(np.asarray(kept) - p).T).min() >= cfg.anchor_nms_m:
-            kept.append(p)
-            if len(kept) == limit:
-                break
+    alive = np.ones(len(points), bool)
+    start = 0
+    while len(kept) < limit:
+        left = np.flatnonzero(alive[start:])
+        if left.size == 0:
+            break
+        k = start + int(left[0])
+        kept.append(points[k])
+        d = np.hypot(*(points[k + 1 :] - points[k]).T)
+        alive[k + 1 :] &= d >= cfg.anchor_nms_m
+        start = k + 1
     return kept
 
 

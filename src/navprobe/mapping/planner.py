@@ -9,6 +9,8 @@ cheap. One search from the start serves every goal.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
@@ -42,7 +44,10 @@ class Planner:
                            grid.cell_m)  # fmt: skip
             self._dist, self._pred = dijkstra(graph, directed=False, indices=node,
                                               return_predecessors=True)  # fmt: skip
-        self._reached = grid.centers(self._cells[np.isfinite(self._dist)])  # (x, z) of each
+        reached = self._cells[np.isfinite(self._dist)]
+        self._reached = grid.centers(reached)  # (x, z) of each reached cell, row-major
+        self._reached_at = np.full(grid.shape, -1)  # grid cell -> index in `_reached`
+        self._reached_at[reached[:, 0], reached[:, 1]] = np.arange(len(reached))
 
     @property
     def reachable(self) -> np.ndarray:
@@ -53,13 +58,21 @@ class Planner:
         return out
 
     def snap(self, xz: np.ndarray, max_m: float) -> np.ndarray | None:
-        """Centre (x, z) of the reachable cell nearest a world point (x, z), or None when
-        none lies within `max_m`."""
-        if self._reached.size == 0:
+        """Centre (x, z) of the reachable cell nearest a world point (x, z) (the first in
+        row-major order on a tie), or None when none lies within `max_m`. Only the cells
+        of the square window that holds every cell centre within `max_m` are measured."""
+        xz = np.asarray(xz, float)
+        r = math.ceil(max_m / self.grid.cell_m) + 1
+        row, col = self.grid.cells(xz)[0]
+        window = (slice(max(row - r, 0), max(row + r + 1, 0)),
+                  slice(max(col - r, 0), max(col + r + 1, 0)))  # fmt: skip
+        near = self._reached_at[window].ravel()
+        near = near[near >= 0]  # ascending: the window's row-major order is the grid's
+        if near.size == 0:
             return None
-        d = np.linalg.norm(self._reached - np.asarray(xz, float), axis=1)
+        d = np.linalg.norm(self._reached[near] - xz, axis=1)
         k = int(np.argmin(d))
-        return self._reached[k] if d[k] <= max_m else None
+        return self._reached[near[k]] if d[k] <= max_m else None
 
     def path_to(self, goal: np.ndarray) -> np.ndarray | None:
         """World points (K, 3) from the start cell to the cell of `goal` (world x, y, z):
