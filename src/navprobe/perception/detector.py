@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from navprobe.core.observation import Detection, View
-from navprobe.perception.projection import box_mask, region_position
+from navprobe.perception.projection import box_mask, near_pixels, pixels_position, region_position
 
 
 class Detector(Protocol):
@@ -52,25 +52,27 @@ class SensorDetector:
         rng = np.random.default_rng(
             [self.seed, self._calls, zlib.crc32(view.rgb[::64, ::64].tobytes())]
         )
-        out = []
+        out, near = [], near_pixels(view)
         for iid, name in sorted(view.segment_names.items()):
             if name in self.categories:
-                det = self._detect_one(view, view_index, iid, name, rng)
+                det = self._detect_one(view, view_index, iid, name, rng, near)
                 if det is not None:
                     out.append(det)
         if rng.uniform() < self.fp_rate:
             out.extend(self._false_positive(view, view_index, rng))
         return [d for d in out if d.score >= self.threshold]
 
-    def _detect_one(self, view: View, k: int, iid: int, name: str, rng) -> Detection | None:
-        mask = view.segmentation == iid
-        area = mask.mean()
+    def _detect_one(self, view: View, k: int, iid: int, name: str, rng,
+                    near: np.ndarray) -> Detection | None:  # fmt: skip
+        """Instance `iid`'s detection; `near` is the view's `near_pixels`."""
+        vs, us = np.nonzero(view.segmentation == iid)
+        area = len(vs) / view.segmentation.size
         if area < self.min_area or rng.uniform() < self.miss_rate:
             return None
-        position = region_position(view, mask)
+        seen = near[vs, us]
+        position = pixels_position(view, vs[seen], us[seen])
         if position is None:
             return None
-        vs, us = np.nonzero(mask)
         box = (int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1)
         size = min(1.0, area / 0.03)
         score = float(np.clip(0.55 + 0.4 * size + rng.normal(0.0, 0.06), 0.0, 0.99))

@@ -34,10 +34,14 @@ def box_mask(view: View, box: tuple[int, int, int, int]) -> np.ndarray:
 def region_position(view: View, mask: np.ndarray) -> Position | None:
     """World position (metres) of the masked pixels with a near depth reading, or None
     when fewer than `MIN_PIXELS` of them have one."""
-    near = mask & near_pixels(view)
-    if near.sum() < MIN_PIXELS:
+    return pixels_position(view, *np.nonzero(mask & near_pixels(view)))
+
+
+def pixels_position(view: View, vs: np.ndarray, us: np.ndarray) -> Position | None:
+    """`region_position` of the near pixels at rows `vs`, columns `us` (integer arrays
+    in row-major order, as `np.nonzero` gives them)."""
+    if len(vs) < MIN_PIXELS:
         return None
-    vs, us = np.nonzero(near)
     step = max(1, len(vs) // MAX_POINTS)
     vs, us = vs[::step], us[::step]
     z = view.depth[vs, us].astype(float)
