@@ -1,5 +1,6 @@
 """What one episode asks of the model: calls, prompt and completion tokens (reasoning
-included) and images, per decision and per role, with the paper's model file.
+included) and images, per decision and per role, with the paper's model file; and how
+much of each prompt a provider's prefix cache could serve.
 
     python benchmarks/bench_model_usage.py [--kind vln|objectnav] [--seed 7] [--stop-at 6]
 
@@ -12,6 +13,11 @@ images by OpenAI's documented tile formula for gpt-4o (85 + 170 per 512-px tile)
 reasoning tokens from the emulation's synthetic table per effort (medium 800, xhigh
 4000). A real model's reasoning tokens differ; read those rows as what the accounting
 records, not as a measurement of gpt-5.5.
+
+Prefix reuse: per request, the tokens at its start identical to the start of an earlier
+request of the episode (any role), what an ideal prefix cache would reuse, as a share of
+its prompt tokens (same token estimate); and the share the emulation reports as
+`cached_tokens` under OpenAI's rule (a prefix of at least 1024 tokens, in steps of 128).
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from chat_emulation import ChatEmulation
+from chat_emulation import ChatEmulation, prompt_segments, shared_tokens
 from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
@@ -41,8 +47,9 @@ from navprobe.sim.episodes import iter_episodes
 FIELDS = ("calls", "prompt_tokens", "completion_tokens", "reasoning_tokens", "images")
 
 
-def play(kind: str, seed: int, stop_at: int, folder: Path) -> tuple[list[dict], list]:
-    """The trace of one episode and the emulation's record of every completion."""
+def play(kind: str, seed: int, stop_at: int, folder: Path) -> tuple[list[dict], list, list]:
+    """The trace of one episode, the emulation's record of every completion and the
+    request bodies, in order."""
     os.environ.setdefault("NAVPROBE_API_KEY", "test-key")
     episode = next(iter_episodes(kind, 1, seed))
     with ChatEmulation("openai-reasoning", stop_at=stop_at) as api:
@@ -56,7 +63,37 @@ def play(kind: str, seed: int, stop_at: int, folder: Path) -> tuple[list[dict], 
             backend.close()
     if api.refusals or metrics["ended_by"] == "error":
         raise SystemExit(f"the run failed: {metrics['error']}; refusals {api.refusals}")
-    return read_trace(folder), api.served
+    bodies = [r.body for r in api.requests if r.method == "POST"]
+    return read_trace(folder), api.served, bodies
+
+
+REUSE = ("prompt", "ideal", "cached")
+
+
+def reuse(trace: list[dict], served: list, bodies: list[dict]) -> tuple[dict, dict]:
+    """Per decision and per role: prompt tokens (estimated over segments), those an ideal
+    prefix cache reuses, and those the emulation reported cached."""
+    calls = [(step["decision"], c["role"]) for step in trace for c in step["model_calls"]]
+    seen: list[list[tuple]] = []
+    per_decision: dict[int, dict] = defaultdict(lambda: dict.fromkeys(REUSE, 0))
+    per_role: dict[str, dict] = defaultdict(lambda: dict.fromkeys(REUSE, 0))
+    for (decision, role), done, body in zip(calls, served, bodies, strict=True):
+        segments = prompt_segments(body)
+        total = shared_tokens(segments, segments)
+        ideal = max((shared_tokens(segments, s) for s in seen), default=0)
+        seen.append(segments)
+        cached = done.usage["prompt_tokens_details"]["cached_tokens"]
+        for acc in (per_decision[decision], per_role[role]):
+            acc["prompt"] += total
+            acc["ideal"] += ideal
+            acc["cached"] += cached
+    return dict(per_decision), dict(per_role)
+
+
+def _share_row(name: str, acc: dict) -> str:
+    whole = max(acc["prompt"], 1)
+    return (f"| {name} | {acc['prompt']:,} | {100 * acc['ideal'] / whole:.0f} % | "
+            f"{100 * acc['cached'] / whole:.0f} % |")  # fmt: skip
 
 
 def tally(trace: list[dict], served: list) -> tuple[dict, dict]:
@@ -86,7 +123,7 @@ def main() -> None:
     ap.add_argument("--stop-at", type=int, default=6)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        trace, served = play(args.kind, args.seed, args.stop_at, Path(tmp))
+        trace, served, bodies = play(args.kind, args.seed, args.stop_at, Path(tmp))
     per_decision, per_role = tally(trace, served)
     header = "| | " + " | ".join(FIELDS) + " |\n|---|" + "---:|" * len(FIELDS)
     print(f"{args.kind} episode (seed {args.seed}), {len(per_decision) - 1} decisions\n")
@@ -101,6 +138,20 @@ def main() -> None:
         print(_row(role, acc))
     total = {k: sum(a[k] for a in per_role.values()) for k in FIELDS}
     print(_row("episode", total))
+    _print_reuse(*reuse(trace, served, bodies))
+
+
+def _print_reuse(per_decision: dict, per_role: dict) -> None:
+    print("\nprefix reuse (share of prompt tokens repeating an earlier request's start)\n")
+    head = "| | prompt tokens (segments) | ideal prefix cache | emulated cached |"
+    print(head + "\n|---|---:|---:|---:|")
+    for decision, acc in sorted(per_decision.items()):
+        print(_share_row("initial" if decision < 0 else f"decision {decision}", acc))
+    print("\n" + head + "\n|---|---:|---:|---:|")
+    for role, acc in sorted(per_role.items()):
+        print(_share_row(role, acc))
+    total = {k: sum(a[k] for a in per_role.values()) for k in REUSE}
+    print(_share_row("episode", total))
 
 
 if __name__ == "__main__":

@@ -27,14 +27,25 @@ from fake_openai_server import FakeOpenAIServer, Received, Scripted, reply
 
 
 def user_text(body: dict) -> str:
-    parts = []
-    for m in body["messages"]:
-        content = m["content"]
-        if isinstance(content, str):
-            parts.append(content)
-        else:
-            parts += [p["text"] for p in content if p.get("type") == "text"]
-    return "\n".join(parts)
+    """Every text part of the conversation, in order."""
+    return "\n".join(_text(m["content"]) for m in body["messages"])
+
+
+def round_text(body: dict) -> str:
+    """The text of the latest round: the last user message that is not a request to
+    correct a rejected reply (a conversation that goes on, as the executive's does in a
+    decision, is answered for its latest round)."""
+    for m in reversed(body["messages"]):
+        text = _text(m["content"])
+        if m["role"] == "user" and not text.startswith(REJECTED):
+            return text
+    return ""
+
+
+def _text(content) -> str:
+    if isinstance(content, str):
+        return content
+    return "\n".join(p["text"] for p in content if p.get("type") == "text")
 
 
 def schema_name(body: dict) -> str | None:
@@ -73,7 +84,7 @@ def model_answer(body: dict, stop_at: int = 1) -> dict:
     if name == "PlaceMemoryReply":
         return dict.fromkeys(("place", "front", "left", "back", "right"), "a room")
     if name == "ExecutiveReply":
-        return _executive(text)
+        return _executive(round_text(body))
     if name == "EkmReply":
         ref = re.search(r"refs?: ([\w]+)", text)
         return {
@@ -141,6 +152,11 @@ class Turn:
     text: str  # every text part of the conversation, in order (`user_text`)
     answer: dict  # the valid reply `model_answer` would send
     body: dict
+
+    @property
+    def latest(self) -> str:
+        """The text of the latest round (`round_text`)."""
+        return round_text(self.body)
 
     @property
     def repair(self) -> bool:

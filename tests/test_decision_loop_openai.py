@@ -81,7 +81,8 @@ def _captions(t: Turn) -> list[str]:
 
 
 def _working_memory(t: Turn) -> str:
-    return t.text.split("Working memory of this decision:\n", 1)[1]
+    """The working memory the request shows for its latest round."""
+    return t.latest.split("Working memory of this decision:\n", 1)[1]
 
 
 def _labels(t: Turn) -> dict[int, list[str]]:
@@ -112,12 +113,12 @@ def test_a_stop_is_judged_at_the_next_decision_on_the_views_after_the_approach(t
     assert check["plan"] == ("Stop, approach 'the open floor in the front view': the target "
                              "is in the front view")  # fmt: skip
 
-    asked = [t for t in server.of("executive") if TERMINAL in t.text]
+    asked = [t for t in server.of("executive") if TERMINAL in t.latest]
     assert asked and {t.decision for t in asked} == {2}  # not in the decision that stopped
     first = asked[0]
     assert (f"the stop objective is '{STOPPING}'; the preceding action's plan: "
-            f"{check['plan']}") in first.text  # fmt: skip
-    assert "Retrieval allowed: yes" in first.text
+            f"{check['plan']}") in first.latest  # fmt: skip
+    assert "Retrieval allowed: yes" in first.latest
     captions = _captions(first)
     assert captions[:4] == [f"current view {after['node']} {d}" for d in DIRECTIONS]
     frames = [c for c in captions if c.startswith("approach move frame")]
@@ -134,7 +135,7 @@ def test_a_failed_approach_is_a_failed_move_not_checked_as_an_arrival(tmp_path):
     assert before["action"]["type"] == "Stop" and not outcome["reached"]  # 1 action: short
     assert outcome["terminal_check"] == "none: the approach failed"
     assert "terminal_check" not in after and not any(
-        TERMINAL in t.text for t in server.of("executive")
+        TERMINAL in t.latest for t in server.of("executive")
     )
     said = [e["text"] for e in after["working_memory"] if e["kind"] == "previous_move"]
     assert (
@@ -151,7 +152,7 @@ def test_a_terminal_continue_brings_its_missing_constraints_to_the_skill_policy(
     missing = ["the tv monitor is not within 1 m", "the screen is not facing the robot"]
 
     def executive(t: Turn):
-        if TERMINAL in t.text:
+        if TERMINAL in t.latest:
             return {**t.answer, "terminal": "continue", "missing_constraints": missing,
                     "retrieval": None}  # fmt: skip
         return None
@@ -165,7 +166,7 @@ def test_a_terminal_continue_brings_its_missing_constraints_to_the_skill_policy(
     said = "missing: " + "; ".join(missing)
     skill = [t for t in server.of("skill_policy") if t.decision == 2]
     assert len(skill) == 1 and said in _working_memory(skill[0])
-    rounds = [t for t in server.of("executive") if t.decision == 2 and TERMINAL not in t.text]
+    rounds = [t for t in server.of("executive") if t.decision == 2 and TERMINAL not in t.latest]
     assert rounds and all(said in _working_memory(t) for t in rounds)
     assert not any(said in t.text for t in server.turns if t.decision in (0, 1))
 
@@ -222,10 +223,10 @@ def test_one_retrieval_budget_per_decision_and_the_ekm_once_at_its_end(tmp_path)
     start = next(i for i, t in enumerate(turns) if t.decision == 1)
     rest = turns[start:]
     runs = [t for t in rest if t.role == "executive" and t.decision == 1]
-    used = [int(re.search(r"Retrieval workspace: (\d+) of 6 rounds used", t.text)[1])
+    used = [int(re.search(r"Retrieval workspace: (\d+) of 6 rounds used", t.latest)[1])
             for t in runs]  # fmt: skip
     assert used == [0, 1, 1, 2]  # retrieve, conclude; the reassessment goes on from 1
-    assert re.search(r"round (\d+)", runs[2].text)[1] == "2"  # calls counted on
+    assert re.search(r"Round (\d+)", runs[2].latest)[1] == "2"  # calls counted on
     assert "round 1: query: what was at n0?" in runs[2].text  # the first run's round, kept
     ekm = [i for i, t in enumerate(rest) if t.role == "ekm"]
     last = max(i for i, t in enumerate(rest) if t.role in ("skill_policy", "grounder"))
@@ -310,7 +311,7 @@ def test_after_a_backtrack_the_grounder_is_told_the_views_are_stored(backtracked
     first = next(t for t in server.of("skill_policy") if t.decision == 2)
     grounder = next(t for t in server.turns[server.turns.index(first) :] if t.role == "grounder")
     assert steps[2]["backtracks"] == ["n0"]
-    n0 = re.search(r"^Decision 0, round 0, at n0, floor 0, (\(x, z\) \S+ \S+) m",
+    n0 = re.search(r"^Decision 0, at n0, floor 0, (\(x, z\) \S+ \S+) m",
                    server.of("executive")[0].text, flags=re.M).group(1)  # fmt: skip
     robot = re.search(r"^Robot at (.+)$", grounder.text, flags=re.M).group(1)
     assert not robot.startswith(n0)  # the robot is not at n0
@@ -321,16 +322,16 @@ def test_after_a_backtrack_the_grounder_is_told_the_views_are_stored(backtracked
 # -- 4. "done" while subgoals are active ----------------------------------------------------
 def test_done_with_active_subgoals_is_refused_and_corrected_in_the_call(tmp_path):
     def executive(t: Turn):  # a terminal "done" that leaves the agenda as it is
-        if TERMINAL in t.text and not t.repair:
+        if TERMINAL in t.latest and not t.repair:
             return {**t.answer, "task_ops": [], "retrieval": None, "terminal": "done"}
         return None
 
     with ModelServer(stop_at=1, roles={"executive": executive}) as server:
         metrics, steps = _play(server, tmp_path, kind="vln", seed=4)
-    asked = [t for t in server.of("executive") if TERMINAL in t.text]
+    asked = [t for t in server.of("executive") if TERMINAL in t.latest]
     assert len(asked) >= 2, "the terminal 'done' was accepted"
     refused, corrected = asked[:2]
-    active = re.findall(r"(sg\d+) \[active", refused.text)
+    active = re.findall(r"(sg\d+) \[active", refused.latest)
     assert active and not refused.repair and corrected.repair
     feedback = corrected.body["messages"][-1]["content"]
     assert feedback.startswith(REJECTED)
@@ -382,11 +383,22 @@ def test_every_image_follows_the_caption_that_names_it(tmp_path):
     assert {t.role for t in with_images} >= {"place_memory", "executive", "skill_policy",
                                              "grounder"}  # fmt: skip
     for t in with_images:
-        content = t.body["messages"][1]["content"]
-        k = 0
-        for before, part in itertools.pairwise(content):
-            if part.get("type") == "image_url":
-                k += 1
-                assert before.get("type") == "text", t.role
-                assert re.fullmatch(rf"image {k}: .+", before["text"]), (t.role, before)
-        assert k == len(_images(t)) and f"{k} images follow this text" in t.text
+        for message in t.body["messages"]:
+            if isinstance(message["content"], list):
+                _check_captions(t.role, message["content"])
+
+
+def _check_captions(role: str, content: list[dict]) -> None:
+    """Each text section that says "N images follow this text" is followed by N images,
+    each right after its caption "image k: ..." (k from 1 in each section)."""
+    k = expected = 0
+    for before, part in itertools.pairwise([{"type": "text", "text": ""}, *content]):
+        if part.get("type") == "text" and not re.match(r"image \d+: ", part["text"]):
+            assert k == expected, (role, k, expected)
+            found = re.search(r"(\d+) images follow this text", part["text"])
+            k, expected = 0, int(found[1]) if found else 0
+        elif part.get("type") == "image_url":
+            k += 1
+            assert before.get("type") == "text", role
+            assert re.fullmatch(rf"image {k}: .+", before["text"]), (role, before)
+    assert k == expected, (role, k, expected)

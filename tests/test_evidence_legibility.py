@@ -25,7 +25,7 @@ from navprobe.memory.index import build_index
 from navprobe.memory.records import RecordStore
 from navprobe.memory.retrieval import Retriever
 from navprobe.reasoning.messages import MAX_IMAGE_SIZE, Message, encode_messages
-from navprobe.reasoning.openai_reasoner import _executive_images
+from navprobe.reasoning.openai_reasoner import _round_images
 from test_bev_legibility import _ink_height
 from test_memory_graph import walk_episode
 from test_retrieval import GridBev
@@ -51,17 +51,8 @@ def retrieved(tmp_path_factory):
 def _sent(batch) -> list[np.ndarray]:
     """The evidence images of `batch` as the OpenAI reasoner encodes them for the model
     (with the camera views' default size limit)."""
-    views = [np.zeros((180, 320, 3), np.uint8)] * 4  # the current views, sent after it
-    ctx = SimpleNamespace(
-        evidence=batch,
-        preload=None,
-        node_id="n0",
-        views=views,
-        stored=False,
-        approach_frames=[],
-        inspected_bev=None,
-    )
-    pictures = [image for _, image in _executive_images(ctx)][: len(batch.images)]
+    ctx = SimpleNamespace(evidence=batch, approach_frames=[], inspected_bev=None)
+    pictures = [image for _, image in _round_images(ctx)][: len(batch.images)]
     (message,) = encode_messages([Message.user("evidence", *pictures)], max_size=MAX_IMAGE_SIZE)
     images = [p for p in message.parts if not isinstance(p, str)]
     return [cv2.imdecode(np.frombuffer(p.jpeg, np.uint8), cv2.IMREAD_COLOR) for p in images]

@@ -229,7 +229,7 @@ def test_every_role_has_a_prompt_with_system_text_and_user_template():
 
 def test_render_fills_named_fields_once_and_keeps_literal_braces():
     prompt = Prompt.parse("demo", 'note\n## system\nReply {"x": 1} for {goal}.\n## user\n{a}/{b}')
-    system, user = prompt.render(goal="g", a="{b}", b="B")
+    system, user, _ = prompt.render(goal="g", a="{b}", b="B")
     assert (system, user) == ('Reply {"x": 1} for g.', "{b}/B")
     with pytest.raises(PromptError, match=r"missing fields \['b'\], unused values \['c'\]"):
         prompt.render(goal="g", a="A", c="C")
@@ -327,17 +327,33 @@ def test_evidence_is_attached_once_then_only_the_inspected_bev(server, reasoner,
     first = server.requests[0]
     evidence = [own_size(im.image) for im in batch.images]  # drawn legible, not shrunk
     assert len(evidence) == 5
-    assert image_sizes(first) == [*evidence, *[VIEW_SIZE] * 4, legible_size(bev)]
+    assert image_sizes(first) == [*[VIEW_SIZE] * 4, *evidence, legible_size(bev)]
     user = text(first)
     assert batch.text() in user and workspace.text() in user
-    assert f"image 1: retrieved {batch.images[0].label} (n0.rgb)" in user
-    assert f"image 10: {INSPECTED_BEV}" in user
+    assert f"image 1: current view {scene.node} front" in user  # the decision's opening
+    assert f"image 1: retrieved {batch.images[0].label} (n0.rgb)" in user  # this round's
+    assert f"image 6: {INSPECTED_BEV}" in user
 
     workspace.conclude(conclusion["answer"])
     reasoner.executive(replace(ctx, round=2, evidence=None), check=lambda _r: None)
     second = server.requests[1]
-    assert image_sizes(second) == [*[VIEW_SIZE] * 4, legible_size(bev)]
-    assert conclusion["answer"] in text(second) and batch.text() not in text(second)
+    earlier = second.body["messages"][: len(first.body["messages"])]
+    assert earlier == first.body["messages"]  # the conversation goes on: same prefix
+    answer = second.body["messages"][len(earlier)]
+    assert answer["role"] == "assistant" and json.loads(answer["content"])["conclusion"]
+    new = second.body["messages"][-1]["content"]
+    said = "\n".join(p["text"] for p in new if p["type"] == "text")
+    assert [p["type"] for p in new].count("image_url") == 1  # the BEV only: no evidence again
+    assert conclusion["answer"] in said and batch.text() not in said
+    assert said.startswith("Round 2 of decision 1.")
+
+
+def test_a_new_decision_opens_a_new_conversation(server, reasoner, scene):
+    server.script(reply(QUIET), reply(QUIET))
+    reasoner.executive(executive_ctx(scene), check=lambda _r: None)
+    reasoner.executive(executive_ctx(scene, decision=2), check=lambda _r: None)
+    roles = [[m["role"] for m in r.body["messages"]] for r in server.requests]
+    assert roles == [["system", "user"], ["system", "user"]]
 
 
 def test_full_graph_preloads_every_field_and_no_task_state_keeps_nothing(server, reasoner, scene):

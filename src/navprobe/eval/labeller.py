@@ -141,7 +141,7 @@ class ModelLabeller:
 
     def _ask(self, query: str) -> tuple[QueryLabel, bool]:
         """The label of one query and whether a failure was a transport one."""
-        system, user = load_labeller_prompt(self.role).render(query=query)
+        system, user, _ = load_labeller_prompt(self.role).render(query=query)
         messages = [Message.system(system), Message.user(user)]
         result = self.backend.call(self.role, messages, QueryLabellerReply)
         if result.reply is None:

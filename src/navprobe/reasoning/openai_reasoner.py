@@ -15,6 +15,7 @@ ekm are text only.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,6 +64,7 @@ class OpenAIReasoner:
 
     def __init__(self, backend: OpenAIBackend) -> None:
         self.backend = backend
+        self._thread: _Thread | None = None  # the executive's conversation in a decision
 
     def close(self) -> None:
         """Close the backend (its HTTP client and response cache)."""
@@ -89,24 +91,42 @@ class OpenAIReasoner:
     def executive(
         self, ctx: ExecutiveContext, check: Check[ExecutiveReply]
     ) -> CallResult[ExecutiveReply]:
-        """One executive round: conclusion, assessment, task-state ops, retrieval."""
+        """One executive round: conclusion, assessment, task-state ops, retrieval. The
+        rounds of one decision at one place continue one conversation: the first opens
+        it with what stays the same (views, detections, index), each adds its round
+        after the executive's reply to the one before, so each prompt starts with the
+        previous one."""
+        opening, this_round = _opening_images(ctx), _round_images(ctx)
         fields = {
             "kind": ctx.kind,
             "goal": ctx.goal,
             "decision": str(ctx.decision),
             "round": str(ctx.round),
             "place": _place(ctx.node_id, ctx.floor, ctx.pose, ctx.stored),
+            "images": _captions(opening),
+            "detections": _landmark_detections(ctx.current),
+            "index": ctx.index_text,
             "retrieval": _retrieval(ctx),
             "terminal_check": _terminal(ctx),
-            "working_memory": ctx.working_memory.text(),
-            "detections": _landmark_detections(ctx.current),
+            "round_images": _captions(this_round),
             "task_state": _task_state(ctx.task_state),
-            "index": ctx.index_text,
             "workspace": ctx.workspace.text(),
+            "working_memory": ctx.working_memory.text(),
             "evidence": ctx.evidence.text() if ctx.evidence else "none",
         }
-        images = _executive_images(ctx)
-        return self._ask("executive", ExecutiveReply, fields, images, check)
+        system, user, round_text = load_prompt("executive").render(**fields)
+        key = (ctx.goal, ctx.decision, ctx.node_id, ctx.stored)
+        new = [round_text, *_captioned_parts(this_round)]
+        thread = self._thread if self._thread is not None and self._thread.key == key else None
+        if thread is not None:
+            messages = [*thread.messages, Message.user(*new)]
+        else:
+            opened = Message.user(user, *_captioned_parts(opening), *new)
+            messages = [Message.system(system), opened]
+        result = self.backend.call("executive", messages, ExecutiveReply, check=check)
+        reply = [Message.assistant(result.reply.model_dump_json())] if result.ok else None
+        self._thread = _Thread(key, [*messages, *reply]) if reply else None
+        return result
 
     def ekm(self, ctx: EkmContext, check: Check[EkmReply]) -> CallResult[EkmReply]:
         """Knowledge operations on the refs retrieved in this decision (text only)."""
@@ -166,7 +186,7 @@ class OpenAIReasoner:
         the backend with each image after its caption."""
         if images is not None:
             fields = {**fields, "images": _captions(images)}
-        system, user = load_prompt(role).render(**fields)
+        system, user, _ = load_prompt(role).render(**fields)
         messages = [Message.system(system), Message.user(user, *_captioned_parts(images or ()))]
         return self.backend.call(role, messages, schema, check=check)
 
@@ -224,16 +244,33 @@ def _stored_note(stored_at: str | None) -> str:
             f"the robot is not there; a chosen waypoint is reached from its pose")  # fmt: skip
 
 
-def _executive_images(ctx: ExecutiveContext) -> Captioned:
-    evidence = ctx.evidence.images if ctx.evidence else ()
-    images = [(f"retrieved {im.label} ({im.ref}.{im.field})", _own_size(im.image))
-              for im in evidence]  # fmt: skip
+@dataclass(frozen=True)
+class _Thread:
+    """The executive's conversation in one decision at one place: its key (goal,
+    decision, place, stored views or not) and its messages, the last reply included."""
+
+    key: tuple
+    messages: list[Message]
+
+
+def _opening_images(ctx: ExecutiveContext) -> Captioned:
+    """What stays the same in a decision: the full_graph preload, the 4 views."""
     preloaded = [im.image for im in ctx.preload.images] if ctx.preload else []
-    images += [
+    images = [
         (f"preloaded memory image {k}", _own_size(image))
         for k, image in enumerate(preloaded, start=1)
     ]
     images += _views(ctx.node_id, ctx.views, "stored view " if ctx.stored else "current view ")
+    return images
+
+
+def _round_images(ctx: ExecutiveContext) -> Captioned:
+    """One round's images: the previous round's evidence first (so the numbering of the
+    evidence listing holds), the approach frames of a terminal check, and the
+    cumulative BEV once something was inspected."""
+    evidence = ctx.evidence.images if ctx.evidence else ()
+    images = [(f"retrieved {im.label} ({im.ref}.{im.field})", _own_size(im.image))
+              for im in evidence]  # fmt: skip
     images += [(f"approach move frame {k}", f) for k, f in enumerate(ctx.approach_frames, 1)]
     if ctx.inspected_bev is not None:
         images.append((INSPECTED_BEV, _legible(ctx.inspected_bev)))

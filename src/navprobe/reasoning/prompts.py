@@ -2,9 +2,12 @@
 
 One Markdown file per role, `prompts/<role>.md`. A line `## system` starts the system
 text and a later line `## user` the user template; text before `## system` is a note
-for maintainers and is never sent. In both parts `{name}` (a lower-case identifier) is
-a field filled by `Prompt.render`; every other brace is literal, so JSON examples need
-no escaping, and field values are inserted as they are (never expanded again).
+for maintainers and is never sent. A role whose calls continue one conversation (the
+executive within a decision) has a third part after a line `## round`: the text of each
+call's own message, while `## user` opens the conversation. In every part `{name}` (a
+lower-case identifier) is a field filled by `Prompt.render`; every other brace is
+literal, so JSON examples need no escaping, and field values are inserted as they are
+(never expanded again).
 `prompt_digest` hashes every prompt file, for the run's configuration hash.
 """
 
@@ -15,11 +18,12 @@ import re
 from dataclasses import dataclass
 from functools import cache
 from importlib.resources import files
+from typing import NamedTuple
 
 from navprobe.reasoning.roles import ROLES
 
 FIELD = re.compile(r"\{([a-z][a-z0-9_]*)\}")
-SYSTEM, USER = "## system", "## user"
+SYSTEM, USER, ROUND = "## system", "## user", "## round"
 _FOLDER = files("navprobe.reasoning") / "prompts"
 
 
@@ -27,44 +31,58 @@ class PromptError(ValueError):
     """A prompt file that cannot be parsed, or a render with the wrong fields."""
 
 
+class Rendered(NamedTuple):
+    """A prompt with its fields filled: system text, user text, round text ("" when the
+    prompt has no round part)."""
+
+    system: str
+    user: str
+    round: str = ""
+
+
 @dataclass(frozen=True)
 class Prompt:
-    """The system text and user template of one role."""
+    """The system text, user template and (optional) round template of one role."""
 
     role: str
     system: str
     user: str
+    round: str = ""
 
     @classmethod
     def parse(cls, role: str, text: str) -> Prompt:
-        """Split a prompt file's text at its `## system` and `## user` lines."""
+        """Split a prompt file's text at its `## system`, `## user` (and `## round`) lines."""
         lines = [line.rstrip() for line in text.splitlines()]
-        if lines.count(SYSTEM) != 1 or lines.count(USER) != 1:
-            raise PromptError(f"prompt {role!r}: needs one {SYSTEM!r} and one {USER!r} line")
+        if lines.count(SYSTEM) != 1 or lines.count(USER) != 1 or lines.count(ROUND) > 1:
+            raise PromptError(f"prompt {role!r}: needs one {SYSTEM!r} and one {USER!r} line "
+                              f"(and at most one {ROUND!r})")  # fmt: skip
         start, middle = lines.index(SYSTEM), lines.index(USER)
-        if middle < start:
-            raise PromptError(f"prompt {role!r}: {SYSTEM!r} must come before {USER!r}")
+        end = lines.index(ROUND) if ROUND in lines else len(lines)
+        if not start < middle < end:
+            raise PromptError(f"prompt {role!r}: {SYSTEM!r}, {USER!r} and {ROUND!r} go in "
+                              "that order")  # fmt: skip
         system = "\n".join(lines[start + 1 : middle]).strip()
-        user = "\n".join(lines[middle + 1 :]).strip()
-        if not system or not user:
-            raise PromptError(f"prompt {role!r}: the system and user parts must not be empty")
-        return cls(role, system, user)
+        user = "\n".join(lines[middle + 1 : end]).strip()
+        rnd = "\n".join(lines[end + 1 :]).strip()
+        if not system or not user or (end < len(lines) and not rnd):
+            raise PromptError(f"prompt {role!r}: its parts must not be empty")
+        return cls(role, system, user, rnd)
 
     @property
     def fields(self) -> frozenset[str]:
-        """The names of the fields used in the system and user parts."""
-        return frozenset(FIELD.findall(self.system)) | frozenset(FIELD.findall(self.user))
+        """The names of the fields used in every part."""
+        return frozenset(FIELD.findall(self.system + self.user + self.round))
 
-    def render(self, **values: str) -> tuple[str, str]:
-        """(system text, user text) with every field filled; `PromptError` when a field
-        is missing or a value is not used by the prompt."""
+    def render(self, **values: str) -> Rendered:
+        """Every part with every field filled; `PromptError` when a field is missing or
+        a value is not used by the prompt."""
         missing, unused = self.fields - values.keys(), values.keys() - self.fields
         if missing or unused:
             raise PromptError(
                 f"prompt {self.role!r}: missing fields {sorted(missing)}, unused values "
                 f"{sorted(unused)}; the prompt's fields are {sorted(self.fields)}"
             )
-        return _fill(self.system, values), _fill(self.user, values)
+        return Rendered(*(_fill(t, values) for t in (self.system, self.user, self.round)))
 
 
 @cache
