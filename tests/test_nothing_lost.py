@@ -136,6 +136,9 @@ def test_a_torn_last_line_is_still_set_aside_without_the_option(tmp_path):
     res = tiny_eval(folder)
     assert res.returncode == 0 and "0 episodes run, 1 already done" in res.stderr, res.stderr
     assert (folder / "results.jsonl.torn").read_text() == '{"config_hash": "ab\n'
+    warnings = [x for x in res.stderr.splitlines() if x.startswith("warning:")]
+    assert warnings == [f"warning: {folder / 'results.jsonl'}: a torn last line (19 bytes, an "
+                        f"interrupted write) moved to {folder / 'results.jsonl.torn'}"]  # fmt: skip
 
 
 def test_no_lock_file_stays_after_a_command_ends(tmp_path):

@@ -154,9 +154,8 @@ def _removals(folder: Path, outputs: Outputs, force: bool) -> tuple[bool, list[P
     clash = [p for p in present if p not in ours and _matches(p.name, outputs.entries)]
     if clash:
         why = f"{folder / MANIFEST} does not list it" if record else f"{folder} has no {MANIFEST}"
-        raise ValueError(f"{clash[0]} was not written by navprobe ({why}) and navprobe "
-                         f"{outputs.command} writes that name; move it away or choose "
-                         "another --out")  # fmt: skip
+        raise ValueError(f"{clash[0]} was not written by navprobe ({why}), and this command "
+                         "writes that name; move it away or choose another --out")  # fmt: skip
     own = record is not None and record.get("command") == outputs.command
     if not force and own and outputs.resumes:
         return True, []

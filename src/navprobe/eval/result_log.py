@@ -65,18 +65,20 @@ def row_problem(line: str) -> str | None:
 
 
 def screen(folder: Path, set_aside: bool) -> list[str]:
-    """Check `folder/results.jsonl` before an evaluation resumes it (a torn tail is moved
-    aside first, as `ResultLog` does). A corrupt line is a ValueError naming file, line
-    and `--skip-corrupt`; with `set_aside` every such line is moved to
-    `results.corrupt.jsonl` instead, and the warnings say so."""
+    """Check `folder/results.jsonl` before an evaluation resumes it; the warnings. A torn
+    tail is moved aside first, as `ResultLog` does. A corrupt line is a ValueError naming
+    file, line and `--skip-corrupt`; with `set_aside` every such line is moved to
+    `results.corrupt.jsonl` instead."""
     path = Path(folder) / RESULTS_FILE
     if not path.is_file():
         return []
-    set_aside_torn_tail(path)
+    torn = set_aside_torn_tail(path)
+    notes = [f"{path}: a torn last line ({torn} bytes, an interrupted write) moved to "
+             f"{path}{TORN_SUFFIX}"] if torn else []  # fmt: skip
     lines = path.read_bytes().split(b"\n")[:-1]
     corrupt = {n: problem for n, line in enumerate(lines, 1) if (problem := _problem(line))}
     if not corrupt:
-        return []
+        return notes
     first = min(corrupt)
     if not set_aside:
         more = f" (and {len(corrupt) - 1} more corrupt lines)" if len(corrupt) > 1 else ""
@@ -84,8 +86,8 @@ def screen(folder: Path, set_aside: bool) -> list[str]:
                          f"move corrupt lines to {CORRUPT_FILE} and run their episodes "
                          "again")  # fmt: skip
     _move_lines(path, lines, sorted(corrupt))
-    return [f"{path}:{n}: {problem}; moved to {path.with_name(CORRUPT_FILE)}, its episode runs "
-            "again" for n, problem in sorted(corrupt.items())]  # fmt: skip
+    return notes + [f"{path}:{n}: {problem}; moved to {path.with_name(CORRUPT_FILE)}, its "
+                    "episode runs again" for n, problem in sorted(corrupt.items())]  # fmt: skip
 
 
 def written_by_navprobe(folder: Path) -> bool:
