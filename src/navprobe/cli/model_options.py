@@ -21,7 +21,7 @@ MODEL = typer.Option(None, help="model of every role (openai reasoner), e.g. gpt
 BASE_URL = typer.Option(None, help="OpenAI-compatible endpoint, e.g. http://127.0.0.1:8000/v1")
 API_KEY_ENV = typer.Option(None, help="environment variable of the key [NAVPROBE_API_KEY]")
 EFFORT = typer.Option(
-    None, help="reasoning effort of every role (none|minimal|low|medium|high|xhigh)"
+    None, help="reasoning effort of every role: none, minimal, low, medium, high, xhigh"
 )
 MAX_TOKENS = typer.Option(None, help="completion-token limit of every role (reasoning included)")
 MODEL_TIMEOUT = typer.Option(None, help="seconds allowed per model request")
