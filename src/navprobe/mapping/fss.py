@@ -29,7 +29,6 @@ import numpy as np
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import View
 from navprobe.mapping.config import FssConfig
-from navprobe.mapping.frontiers import find_frontiers
 from navprobe.mapping.grid import FloorGrid
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.planner import Planner
@@ -170,7 +169,7 @@ def _lattice(agent: np.ndarray, cfg: FssConfig) -> np.ndarray:
 def _anchors(grid: FloorGrid, trav: np.ndarray, occupancy: OccupancyMap,
              cfg: FssConfig) -> list[_Anchor]:  # fmt: skip
     """Frontier anchors by area, then skeleton anchors by clearance, each suppressed."""
-    fronts = np.array([f.point for f in find_frontiers(grid, occupancy.config)]).reshape(-1, 2)
+    fronts = np.array([f.point for f in occupancy.frontiers(grid)]).reshape(-1, 2)
     cells, clearance = skeleton_points(trav, grid.cell_m, cfg.skeleton_clearance_m)
     skel = grid.centers(cells[np.argsort(-clearance, kind="stable")])
     return [_Anchor(p, "frontier") for p in _suppress(fronts, cfg, cfg.max_frontier_anchors)] + [

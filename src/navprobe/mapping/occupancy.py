@@ -20,6 +20,9 @@ BEV image: world x to the right, world z downward, `bev_scale` pixels per cell.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeVar
+
 import numpy as np
 from skimage.draw import polygon
 
@@ -28,13 +31,14 @@ from navprobe.core.geometry import Pose, forward_vector
 from navprobe.core.observation import View
 from navprobe.drawing.marks import polyline
 from navprobe.mapping.config import MapConfig
-from navprobe.mapping.frontiers import find_frontiers
+from navprobe.mapping.frontiers import Frontier, find_frontiers
 from navprobe.mapping.grid import FloorGrid
 from navprobe.mapping.rays import swept_cells
 
 UNEXPLORED, FREE, OBSTACLE = (128, 128, 128), (235, 235, 228), (45, 45, 50)
 FRONTIER, AGENT = (0, 170, 210), (220, 30, 30)
 ARROW_M = 0.6  # length of the agent's heading arrow on the BEV, metres
+T = TypeVar("T")
 
 
 class OccupancyMap:
@@ -45,6 +49,7 @@ class OccupancyMap:
         self.levels: list[FloorGrid] = []
         self.poses: list[Pose] = []  # every distinct pose integrated, in order
         self._current = 0
+        self._memo = _LayerMemo()
 
     # -- levels ----------------------------------------------------------------------------
     def find_level(self, y: float) -> int | None:
@@ -134,26 +139,60 @@ class OccupancyMap:
         return mask
 
     # -- pictures ------------------------------------------------------------------------------
+    def frontiers(self, grid: FloorGrid | None = None) -> list[Frontier]:
+        """`find_frontiers` of a level's grid (default: the current level's), computed once
+        while its cells stay the same."""
+        grid = grid if grid is not None else self.grid
+        return list(
+            self._memo.get("frontiers", grid, (), lambda: find_frontiers(grid, self.config))
+        )
+
     def bev_image(self) -> np.ndarray:
         """RGB uint8 picture of the current level: unexplored grey, free light, obstacles
-        dark, frontiers blue, the agent's pose as a red arrow; x right, z down."""
+        dark, frontiers blue, the agent's pose as a red arrow; x right, z down. A fresh
+        copy of a picture drawn once while the cells and the pose stay the same."""
+        grid, pose = self.grid, self.pose
+        return self._memo.get("bev", grid, (self._current, pose), self._draw_bev).copy()
+
+    def _draw_bev(self) -> np.ndarray:
         grid = self.grid
         img = np.empty((*grid.shape, 3), np.uint8)
         img[:] = UNEXPLORED
         img[grid.free] = FREE
         img[grid.obstacle] = OBSTACLE
-        for f in find_frontiers(grid, self.config):
+        for f in self.frontiers(grid):
             img[f.cells[:, 0], f.cells[:, 1]] = FRONTIER
         s = self.config.bev_scale
         img = np.ascontiguousarray(img.repeat(s, axis=0).repeat(s, axis=1))
         tip = self.pose.xyz + ARROW_M * forward_vector(self.pose.yaw)
-        return polyline(img, self.to_px(np.stack([self.pose.xyz, tip])), AGENT, 3, arrow=True)
+        img = polyline(img, self.to_px(np.stack([self.pose.xyz, tip])), AGENT, 3, arrow=True)
+        img.flags.writeable = False
+        return img
 
     def to_px(self, points_xyz: np.ndarray) -> np.ndarray:
         """Continuous pixel coordinates (N, 2) as (u, v) in `bev_image()` of world points
         (N, 3); pixel (u, v) spans [u, u + 1) x [v, v + 1)."""
         xz = np.asarray(points_xyz, float).reshape(-1, 3)[:, [0, 2]]
         return self.grid.to_cells(xz)[:, ::-1] * self.config.bev_scale
+
+
+class _LayerMemo:
+    """Values derived from a grid's layers, one per name, reused while the grid's origin,
+    free and obstacle cells (compared, not trusted to be unchanged) and the caller's
+    `key` are those the value was made from."""
+
+    def __init__(self) -> None:
+        self._made: dict[str, tuple] = {}
+
+    def get(self, name: str, grid: FloorGrid, key: object, make: Callable[[], T]) -> T:
+        made = self._made.get(name)
+        if (made is not None and made[0] is grid and made[1] == (grid.origin, key)
+                and np.array_equal(made[2], grid.free)
+                and np.array_equal(made[3], grid.obstacle)):  # fmt: skip
+            return made[4]
+        value = make()
+        self._made[name] = (grid, (grid.origin, key), grid.free.copy(), grid.obstacle.copy(), value)
+        return value
 
 
 def _observations(view: View, floor_y: float,
