@@ -79,16 +79,18 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path, args, message):
 
 def test_an_episode_list_with_unknown_ids_is_refused_and_results_are_untouched(tmp_path):
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "results.jsonl").write_text('{"kept": true}\n')
+    small = ["--runs", "1", "--max-decisions", "1", "--resolution", "320x180", "--out", str(out)]
+    first = CliRunner().invoke(app, ["eval", "--dataset", "builtin:vln:1", *small])
+    assert first.exit_code == 0, first.output
+    kept = (out / "results.jsonl").read_bytes()  # an evaluation folder NavProbe wrote
     listing = tmp_path / "list.json"
     scene = "builtin/house_s10000_f1"  # builtin:vln:3 at the default seed
     listing.write_text(json.dumps([{"id": 0, "scene_id": scene}, {"id": 99, "scene_id": scene}]))
     result = CliRunner().invoke(app, ["eval", "--dataset", "builtin:vln:3", "--episodes",
-                                      str(listing), "--out", str(out)])  # fmt: skip
+                                      str(listing), *small])  # fmt: skip
     assert result.exit_code == 2
     assert "99" in result.output and "list.json" in result.output
-    assert (out / "results.jsonl").read_text() == '{"kept": true}\n'
+    assert (out / "results.jsonl").read_bytes() == kept
 
 
 def test_a_missing_scene_is_named_before_anything_runs(tmp_path):
