@@ -176,3 +176,14 @@ def test_eval_help_shows_every_option_name_whole_at_80_columns():
     shown = set(res.stdout.replace("│", " ").split())
     assert [n for n in names if n not in shown] == []
     assert max(len(x) for x in res.stdout.splitlines()) <= 80
+
+
+def test_a_server_that_is_down_before_eval_starts_is_one_line_and_no_folder(tmp_path):
+    out = tmp_path / "ev"
+    res = subprocess.run(_eval(out, "--dataset", "builtin:vln:4", "--env", "remote://127.0.0.1:1"),
+                         capture_output=True, text=True, env=_env(), timeout=120)  # fmt: skip
+    assert res.returncode == 2
+    line = " ".join(res.stderr.split())
+    assert line == ("error: environment server remote://127.0.0.1:1: connect: cannot connect "
+                    "([Errno 111] Connection refused)")  # fmt: skip
+    assert not out.exists()  # checked before any folder or error row is made

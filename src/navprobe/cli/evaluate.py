@@ -129,12 +129,24 @@ def evaluate(
     try:
         with user_errors():
             mo.preflight(request.backend, cache)
+            _check_worlds(env, env_timeout)
         with user_errors(), outputs.claimed(out, outputs.EVAL, force):
             for warning in screen(out, skip_corrupt):
                 console.print(f"warning: {warning}", style="yellow", markup=False, highlight=False)
             _run(plan, runs, out, retry_errors, max_connection_failures, allow_code_change)
     finally:
         plan.executor.close()
+
+
+def _check_worlds(spec: str, timeout_s: float) -> None:
+    """Connect to every environment server of `--env` once before anything runs: an
+    unreachable server or a wrong token is one line here, not an error row per episode."""
+    from navprobe.envs.factory import is_remote, make_environment
+    from navprobe.eval.env_slots import split_env_spec
+
+    for address in split_env_spec(spec):
+        if is_remote(address):
+            make_environment(address, timeout_s=timeout_s).close()
 
 
 def _configuration_of(config: Path, overrides, env: str) -> dict:
