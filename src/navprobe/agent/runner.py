@@ -21,6 +21,8 @@ from navprobe.core.observation import Observation
 from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.envs.base import Environment
 from navprobe.envs.remote import EnvironmentConnectionError
+from navprobe.memory.records import RECORDS
+from navprobe.memory.records_kept import KEPT_FILE, KeepRecords, keep_records
 
 UNSUPPORTED_WORLD = "unsupported_world"  # error_kind: the world cannot serve the detector
 WORLD_CONNECTION = "world_connection"  # error_kind: the world's server could not be reached
@@ -38,12 +40,14 @@ def config_hash(config: dict[str, Any]) -> str:
 
 
 def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder: Path,
-            run_config: dict[str, Any],
-            hashed: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+            run_config: dict[str, Any], hashed: dict[str, Any] | None = None,
+            keep: KeepRecords = "compact") -> dict[str, Any]:  # fmt: skip
     """Play `episode` in `env` with `agent`, writing everything under `folder`.
 
     config.json holds `run_config` and the hash of `hashed`, the part of it that changes
-    results (default: all of it).
+    results (default: all of it). Once the episode is over, its records are kept as
+    `keep` says (`memory.records_kept`: "compact" smaller copies of every record, "all"
+    as written), before metrics.json is written.
 
     `ended_by` "error" (a model call failed, the world's server was lost, or the world
     cannot serve the agent's detector) or "crash" (an exception in the agent or the
@@ -75,6 +79,7 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
         scored = {**env.metrics(), "actions": env.actions_used} if started else {}
     except Exception as exc:
         outcome = outcome if is_error(vars(outcome)) else _failed(folder, exc)
+    _keep(folder / RECORDS, keep)
     metrics = {
         "episode_id": episode.episode_id, "scene_id": episode.scene_id, "kind": episode.kind,
         **scored, "decisions": outcome.decisions, "stopped": outcome.stopped,
@@ -82,6 +87,17 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     }  # fmt: skip
     _write_json(folder / "metrics.json", metrics)
     return metrics
+
+
+def _keep(records: Path, keep: KeepRecords) -> None:
+    """Keep the finished episode's records as `keep` says; a record that cannot be
+    rewritten stays as it was, named in records/kept.json (the episode is still scored)."""
+    if not records.is_dir():
+        return
+    try:
+        keep_records(records, keep)
+    except (OSError, ValueError) as exc:
+        (records / KEPT_FILE).write_text(json.dumps({"mode": keep, "error": str(exc)}))
 
 
 def world_refusal(agent: NavProbeAgent, first: Observation) -> str | None:

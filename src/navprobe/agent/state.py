@@ -11,7 +11,7 @@ from navprobe.core.observation import Detection, MoveOutcome, View
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.knowledge import EntityKnowledge
-from navprobe.memory.records import RecordStore
+from navprobe.memory.records import RECORDS, RecordStore
 from navprobe.memory.task_state import TaskState
 from navprobe.perception.detector import Detector
 from navprobe.reasoning.result import CallResult
@@ -67,7 +67,7 @@ class EpisodeMemory:
 
     @classmethod
     def create(cls, goal: str, kind: str, folder: Path) -> EpisodeMemory:
-        store = RecordStore(folder / "records")
+        store = RecordStore(folder / RECORDS)
         return cls(goal, kind, store, EpisodicGraph(store), EntityKnowledge(), OccupancyMap(),
                    None)  # fmt: skip
 

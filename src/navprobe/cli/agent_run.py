@@ -21,6 +21,7 @@ from navprobe.core.trace_file import TRACE_FILE, read_trace
 from navprobe.envs.base import Environment
 from navprobe.envs.factory import is_remote, make_environment
 from navprobe.eval.costs import OFFLINE_MODELS, PriceTable, trace_costs
+from navprobe.memory.records_kept import KeepRecords, read_kept
 from navprobe.reasoning.call_log import CALL_LOG
 from navprobe.reasoning.factory import RECORDS, ReasonerOptions, make_reasoner
 
@@ -58,10 +59,12 @@ def open_world(world: WorldOptions, cfg: AgentConfig) -> Environment:
 def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: AgentConfig,
                 out: Path, env: Environment, verbose: bool = True,
                 world: WorldOptions | None = None,
-                prices: PriceTable | None = None) -> dict:  # fmt: skip
+                prices: PriceTable | None = None,
+                keep: KeepRecords = "compact") -> dict:  # fmt: skip
     """Run the agent on an episode in `env` (opened by `open_world(world)`); print a
     summary (with the models' calls, tokens and their cost by `prices`); the metrics
-    dict. The detector's noise is seeded by `cfg.detector_seed`."""
+    dict. The detector's noise is seeded by `cfg.detector_seed`; the episode's records
+    are kept as `keep` says (`memory.records_kept`)."""
     world = world or WorldOptions()
     from navprobe.perception.factory import detector_factory
 
@@ -78,7 +81,7 @@ def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: Agen
               "detector": _detector_config(world)}  # fmt: skip
     hashed = {**config, "reasoner": opts.results_settings()}  # not the endpoint or the cache
     try:
-        metrics = _scored(env, episode, agent, out, config, hashed)
+        metrics = _scored(env, episode, agent, out, config, hashed, keep)
     except KeyboardInterrupt as exc:
         _interrupted(episode, out, signal_of(exc))
     route = _save_route(env, episode, out)
@@ -87,11 +90,11 @@ def run_episode(episode: EpisodeSpec, ref: str, opts: ReasonerOptions, cfg: Agen
 
 
 def _scored(env, episode: EpisodeSpec, agent: NavProbeAgent, out: Path, config: dict,
-            hashed: dict) -> dict:  # fmt: skip
+            hashed: dict, keep: KeepRecords) -> dict:  # fmt: skip
     """`run_one`'s metrics; RunFailed naming OUT/error.txt when the episode could not be
     recorded at all."""
     try:
-        return run_one(env, episode, agent, out, config, hashed)
+        return run_one(env, episode, agent, out, config, hashed, keep)
     except Exception as e:
         where = out / "error.txt"
         note = f"; traceback in {where}" if where.is_file() else ""
@@ -178,6 +181,7 @@ def _summary(metrics: dict, kind: str, out: Path, route: Path | None,
                f"{metrics.get('actions')} actions")  # fmt: skip
     console.print(metrics_table(heading, metrics, METRIC_KEYS[kind]))
     _model_use(out, prices)
+    _records_kept(out, metrics.get("decisions") or 0)
     _files({**files, "route": route, "images": out / RECORDS})
 
 
@@ -224,6 +228,22 @@ def _cost(costs: dict, by_model: dict[str, list[str]], prices: PriceTable | None
     if missing:
         return f"price unknown ({', '.join(missing)} not in the price table)"
     return "price unknown (the server reported no token usage)"
+
+
+def _records_kept(out: Path, decisions: int) -> None:
+    """What the episode's records were reduced to (records/kept.json), per decision."""
+    kept = read_kept(out / RECORDS)
+    if kept is None:
+        return
+    if kept.get("error"):
+        text = f"kept as written: {kept['error']}"
+    elif kept["mode"] == "all":
+        text = f"kept as written, {kept['bytes_after'] / 1e6:.1f} MB"
+    else:
+        per = f", {kept['bytes_after'] / 1e3 / decisions:.0f} kB per decision" if decisions else ""
+        text = (f"compacted {kept['bytes_before'] / 1e6:.1f} -> {kept['bytes_after'] / 1e6:.1f} MB"
+                f"{per} (--keep-records all keeps them as written)")  # fmt: skip
+    console.print(f"{'records':8} {text}", markup=False, highlight=False, soft_wrap=True)
 
 
 def _files(files: dict[str, Path | None]) -> None:

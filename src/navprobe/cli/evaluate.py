@@ -87,6 +87,7 @@ def evaluate(
         help="resume a folder whose rows another version of navprobe wrote (mixes them)",
     ),
     out: Path = typer.Option(Path("runs/eval"), help="evaluation folder (results are appended)"),
+    keep_records: str = outputs.KEEP_RECORDS,
     force: bool = FORCE,
     config: Path = CONFIG,
 ) -> None:
@@ -100,6 +101,8 @@ def evaluate(
     from navprobe.eval.plan import EvalRequest, prepare
     from navprobe.eval.result_log import screen
 
+    with user_errors():
+        outputs.check_keep_records(keep_records)
     if max_connection_failures < 0:
         raise fail(f"--max-connection-failures must be >= 0, got {max_connection_failures}")
     with user_errors():
@@ -120,7 +123,7 @@ def evaluate(
         dataset=dataset, episodes=episodes, list_numbering=list_numbering, languages=languages,
         limit=limit, runs=runs, workers=workers, executor=executor, ray_address=ray_address,
         cache=cache, cache_path=cache_path or out / "cache.sqlite", prices=prices, out=out,
-        env=env, env_timeout_s=env_timeout, **chosen,
+        env=env, env_timeout_s=env_timeout, keep_records=keep_records, **chosen,
     )  # fmt: skip
     with user_errors():
         plan = prepare(request)

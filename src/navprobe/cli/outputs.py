@@ -53,8 +53,21 @@ from navprobe.eval.result_log import written_by_navprobe
 MANIFEST = ".navprobe.json"
 BOOKKEEPING = (MANIFEST, LOCK_FILE)
 CACHE = ("cache.sqlite", "cache.sqlite-wal", "cache.sqlite-shm")
+KEEP_RECORDS = typer.Option(
+    "compact", "--keep-records",
+    help="after each episode: compact (views and frames smaller, about 150 kB per "
+    "decision) | all (every record as written)",
+)  # fmt: skip
 FORCE = typer.Option(False, "--force", help="replace what navprobe wrote in the output folder "
                      "(files it did not write stay)")  # fmt: skip
+
+
+def check_keep_records(value: str) -> None:
+    """ValueError unless `value` is a `--keep-records` choice."""
+    from navprobe.memory.records_kept import KEEP_CHOICES
+
+    if value not in KEEP_CHOICES:
+        raise ValueError(f"--keep-records must be {' or '.join(KEEP_CHOICES)}, got {value!r}")
 
 
 @dataclass(frozen=True)

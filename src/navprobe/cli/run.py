@@ -52,6 +52,7 @@ def run(
     env_timeout: float = typer.Option(60.0, help="seconds allowed per remote operation"),
     detector: str = typer.Option("sensor", help="landmark detector: sensor | yolo-world"),
     yolo_weights: Path = typer.Option(None, help="YOLO-World weights file (--detector yolo-world)"),
+    keep_records: str = outputs.KEEP_RECORDS,
     force: bool = outputs.FORCE,
 ) -> None:
     """Run the agent on one episode; writes trace.jsonl, config.json, metrics.json and,
@@ -73,8 +74,9 @@ def run(
                                     seed, detector, yolo_weights, reasoner, model_config,
                                     overrides)  # fmt: skip
         _check(setup, env, env_timeout)
+        outputs.check_keep_records(keep_records)
         table = load_prices(prices) if prices is not None else None
-    metrics = _play(setup, env, env_timeout, out, quiet, report, force, table)
+    metrics = _play(setup, env, env_timeout, out, quiet, report, force, table, keep_records)
     if config is not None:
         _say_hash(config, out)
     _verdict(metrics, out)
@@ -114,7 +116,8 @@ def _check(setup: rerun.RunSetup, env: str, env_timeout: float) -> None:
 
 
 def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet: bool,
-          report: bool, force: bool, prices: PriceTable | None) -> dict:  # fmt: skip
+          report: bool, force: bool, prices: PriceTable | None,
+          keep_records: str) -> dict:  # fmt: skip
     """Load the episode, claim the folder, run, and write the page on request."""
     from navprobe.cli.agent_run import WorldOptions, check_world, open_world, run_episode
     from navprobe.episodes import load_episode
@@ -129,7 +132,8 @@ def _play(setup: rerun.RunSetup, env: str, env_timeout: float, out: Path, quiet:
     try:
         with user_errors(), outputs.claimed(out, outputs.RUN, force):
             metrics = run_episode(spec, setup.episode, setup.reasoner, setup.agent, out,
-                                  world_env, not quiet, world, prices)  # fmt: skip
+                                  world_env, not quiet, world, prices,
+                                  keep_records)  # fmt: skip
             if report:
                 from navprobe.cli.report import episode_page
 

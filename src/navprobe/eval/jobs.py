@@ -51,6 +51,7 @@ class RunSettings:
     env_timeout_s: float = 60.0  # per remote operation
     detector: str = "sensor"  # or "yolo-world"
     yolo_weights: str | None = None
+    keep_records: str = "compact"  # what each episode keeps of its records (records_kept)
 
 
 @dataclass(frozen=True)
@@ -186,7 +187,7 @@ def _play(job: EpisodeJob, folder: Path) -> tuple[dict[str, Any], dict[str, Any]
     agent = NavProbeAgent(reasoner, cfg, detector_factory=detectors)
     env = _environment(s, cfg.max_actions)
     try:
-        metrics = run_one(env, job.episode, agent, folder, s.resolved)
+        metrics = run_one(env, job.episode, agent, folder, s.resolved, keep=s.keep_records)
     finally:  # a worker plays many episodes: release each one's HTTP client and cache
         if hasattr(reasoner, "close"):
             reasoner.close()

@@ -54,6 +54,7 @@ class EvalRequest:
     env_timeout_s: float = 60.0
     detector: str = "sensor"
     yolo_weights: Path | None = None
+    keep_records: str = "compact"  # after each episode (memory.records_kept)
     agent: AgentConfig | None = None  # one configuration as a whole (`eval --config`) ...
     camera: CameraConfig | None = None  # ... and its camera, instead of the flags'
 
@@ -84,7 +85,7 @@ def prepare(req: EvalRequest) -> EvalPlan:
         make_settings(dataset=req.dataset, benchmark=dataset.benchmark, agent=agent,
                       reasoner=opts, camera=camera, seed=req.seed, out=req.out, prices=prices,
                       env=req.env, env_timeout_s=req.env_timeout_s, detector=req.detector,
-                      yolo_weights=req.yolo_weights)
+                      yolo_weights=req.yolo_weights, keep_records=req.keep_records)
         for agent in agents
     ]  # fmt: skip
     return EvalPlan(episodes, settings, make_executor(req.executor, req.workers, req.ray_address))

@@ -37,12 +37,13 @@ def make_settings(
     *, dataset: str, benchmark: str, agent: AgentConfig, reasoner: ReasonerOptions,
     camera: CameraConfig, seed: int, out: Path, prices: dict[str, ModelPrice] | None = None,
     env: str = "builtin", env_timeout_s: float = 60.0, detector: str = "sensor",
-    yolo_weights: Path | None = None,
+    yolo_weights: Path | None = None, keep_records: str = "compact",
 ) -> RunSettings:  # fmt: skip
     """One configuration's settings; its hash covers everything that changes results.
 
     For a remote world the hash records "remote" (not the addresses, so that a restart
     on other ports resumes) and no camera (the server's camera is fixed at its start).
+    What the episode folders keep of their records (`keep_records`) is not hashed.
     """
     from navprobe.reasoning.prompts import prompt_digest
 
@@ -57,7 +58,7 @@ def make_settings(
         config_hash=config_hash(resolved), resolved=resolved, dataset=dataset,
         benchmark=benchmark, agent=agent, reasoner=reasoner, camera=camera, seed=seed,
         out=str(Path(out).resolve()), prices=prices, env=env, env_timeout_s=env_timeout_s,
-        detector=detector, yolo_weights=weights,
+        detector=detector, yolo_weights=weights, keep_records=keep_records,
     )  # fmt: skip
 
 

@@ -29,6 +29,7 @@ from navprobe.core.geometry import Pose
 from navprobe.core.observation import MoveFrame, View
 
 INDEX_FILE = "records.jsonl"
+RECORDS = "records"  # the store's folder in an episode folder (the call log is there too)
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +116,8 @@ class RecordStore:
         return record["id"]
 
     def rgb(self, record_id: str) -> np.ndarray:
-        """The decoded RGB (H, W, 3) uint8 of a record; read-only (copy before drawing)."""
+        """The decoded RGB (H, W, 3) uint8 of a record; read-only (copy before drawing).
+        After the episode it may be smaller than the camera (`records_kept`)."""
         self._check(record_id)
         return self._load(f"{record_id}.jpg", lambda bgr: cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
 
@@ -126,16 +128,20 @@ class RecordStore:
         return self._load(f"{obs_id}.depth.png", lambda mm: mm.astype(np.float32) / 1000.0)
 
     def view(self, obs_id: str) -> View:
-        """A stored observation as a `View` again: the decoded RGB, the stored depth
-        brought back to full size (nearest neighbour), and its camera."""
+        """A stored observation as a `View` again: the decoded RGB at the camera's size
+        (scaled back when the records were compacted after the episode, `records_kept`),
+        the stored depth brought back to full size (nearest neighbour), and its camera."""
         meta = self.view_meta(obs_id)
         s, (w, h) = meta.depth_stride, meta.size
+        rgb = self.rgb(obs_id)
+        if rgb.shape[:2] != (h, w):
+            rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_LINEAR)
         small = self.depth(obs_id)
         depth = np.repeat(np.repeat(small, s, axis=0), s, axis=1)[:h, :w]
         if depth.shape != (h, w):  # sizes that are not multiples of the stride
             depth = np.pad(depth, ((0, h - depth.shape[0]), (0, w - depth.shape[1])), mode="edge")
         return View(
-            rgb=np.array(self.rgb(obs_id)), depth=depth.astype(np.float32),
+            rgb=np.array(rgb), depth=depth.astype(np.float32),
             intrinsics=meta.intrinsics, cam_to_world=meta.cam_to_world, heading=meta.heading,
             max_depth=meta.max_depth,
         )  # fmt: skip

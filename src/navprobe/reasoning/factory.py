@@ -9,10 +9,10 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict
 
+from navprobe.memory.records import RECORDS
 from navprobe.reasoning.config import BackendConfig
 
 REASONERS = ("scripted", "openai", "random")
-RECORDS = "records"  # the episode's record store folder, where the call log is kept
 
 
 class ReasonerOptions(BaseModel):

@@ -19,11 +19,10 @@ import numpy as np
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import DIRECTIONS
 from navprobe.core.trace_file import TRACE_FILE, read_trace
-from navprobe.memory.records import RecordStore
+from navprobe.memory.records import RECORDS, RecordStore
 from navprobe.reasoning.call_log import read_call_log
 
 Step = dict[str, Any]
-RECORDS = "records"  # the record store's folder, which holds the call log too
 POSE_TOLERANCE_M = 0.05  # a place's front view must sit this close to the decision pose
 MAX_FRAME_EVERY = 10
 
