@@ -15,6 +15,7 @@ from navprobe.agent.config import AgentConfig
 from navprobe.agent.loop import NavProbeAgent
 from navprobe.agent.runner import run_one
 from navprobe.cli.main import app
+from navprobe.cli.report import episode_page
 from navprobe.core.geometry import Pose
 from navprobe.core.observation import MoveFrame
 from navprobe.envs.builtin import BuiltinEnv
@@ -142,6 +143,8 @@ def test_an_episode_keeps_full_records_until_it_is_over(tmp_path, monkeypatch, k
     assert kept["mode"] == keep
     width = RecordStore.open(tmp_path / "ep" / "records").rgb("o0").shape[1]
     assert width == (records_kept.VIEW_WIDTH if keep == "compact" else 960)
+    page = episode_page(tmp_path / "ep").read_text()  # drawn from what was kept
+    assert ("compact copies kept after the episode" in page) == (keep == "compact")
 
 
 def test_run_says_what_it_kept_and_refuses_an_unknown_choice(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from navprobe.memory.records_kept import read_kept
 from navprobe.viz.html.agenda import agenda_list
 from navprobe.viz.html.call_requests import LoggedCalls
 from navprobe.viz.html.decision_panel import decision_panel, key_values, model_calls
@@ -35,7 +36,20 @@ def _summary(episode: Episode, pics: EpisodePictures, back: str | None) -> Html:
                  if pics.video else None, class_="row"),
               el("p", "Keys: ← / → or k / j step through the decisions; the timeline links to "
                  "each one.", class_="muted small"),
+              _kept_note(episode),
               class_="card")  # fmt: skip
+
+
+def _kept_note(episode: Episode) -> Html | None:
+    """What the pictures were drawn from when the records were compacted (records_kept)."""
+    kept = read_kept(episode.folder / RECORDS) or {}
+    if kept.get("mode") != "compact" or kept.get("error"):
+        return None
+    sent = " (the model's own images are in its call log as sent)" if episode.calls else ""
+    text = (f"The views ({kept['view_width']} px wide) and move frames ({kept['frame_width']} "
+            f"px) on this page are the compact copies kept after the episode{sent}; "
+            "--keep-records all keeps every record as written.")  # fmt: skip
+    return el("p", text, class_="muted small")
 
 
 def _overview(pics: EpisodePictures) -> Html:
