@@ -140,8 +140,7 @@ class NavProbeAgent:
 
     def _observe(self, env: Environment, mem: EpisodeMemory, step: StepRecord) -> Place:
         pano = capture_panorama(env)
-        for v in pano.views:
-            mem.occupancy.integrate(v, pano.pose)
+        mem.occupancy.integrate_views(pano.views, pano.pose)
         level = mem.occupancy.level_for(pano.pose.position[1])
         dets = []
         if mem.detector is not None:

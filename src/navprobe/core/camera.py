@@ -7,6 +7,7 @@ at the top-left corner of the image; u grows right, v grows down.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -77,7 +78,8 @@ def project(points: np.ndarray, intrinsics: np.ndarray, cam_to_world: np.ndarray
     points behind the camera get depth <= 0 (their pixels are meaningless).
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    world_to_cam = np.linalg.inv(cam_to_world)
+    m = np.ascontiguousarray(cam_to_world)
+    world_to_cam = _inverse(m.tobytes(), m.dtype.str, m.shape)
     pc = pts @ world_to_cam[:3, :3].T + world_to_cam[:3, 3]
     z = -pc[:, 2]
     safe = np.where(np.abs(z) < 1e-9, 1e-9, z)
@@ -86,13 +88,38 @@ def project(points: np.ndarray, intrinsics: np.ndarray, cam_to_world: np.ndarray
     return np.stack([u, v], axis=1), z
 
 
+@functools.lru_cache(maxsize=64)
+def _inverse(data: bytes, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
+    """`np.linalg.inv` of a matrix given by its bytes, dtype and shape, computed once per
+    matrix (a decision's views are projected into again and again); read-only."""
+    inv = np.linalg.inv(np.frombuffer(data, dtype).reshape(shape))
+    inv.flags.writeable = False
+    return inv
+
+
 def backproject(depth: np.ndarray, intrinsics: np.ndarray, cam_to_world: np.ndarray,
                 stride: int = 1) -> np.ndarray:  # fmt: skip
-    """World points (H', W', 3) of every `stride`-th pixel centre of a z-depth image."""
+    """World points (H', W', 3) of every `stride`-th pixel centre of a z-depth image (the
+    numbers of `backproject_pixels` of those pixels; their rays are computed once per
+    image size and intrinsics)."""
     h, w = depth.shape
-    vv, uu = np.mgrid[0:h:stride, 0:w:stride]
     z = depth[::stride, ::stride].astype(float)
-    return backproject_pixels(uu, vv, z, intrinsics, cam_to_world)
+    k = intrinsics
+    xr, yr = _pixel_rays(h, w, stride, float(k[0, 0]), float(k[1, 1]), float(k[0, 2]),
+                         float(k[1, 2]))  # fmt: skip
+    pc = np.stack([xr * z, yr * z, -z], axis=-1)
+    return pc @ cam_to_world[:3, :3].T + cam_to_world[:3, 3]
+
+
+@functools.lru_cache(maxsize=8)
+def _pixel_rays(h: int, w: int, stride: int, fx: float, fy: float, cx: float,
+                cy: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """`backproject_pixels`' factors of z (x and y, camera frame) at every `stride`-th
+    pixel centre of an (h, w) image; read-only."""
+    vv, uu = np.mgrid[0:h:stride, 0:w:stride]
+    xr, yr = (uu + 0.5 - cx) / fx, -(vv + 0.5 - cy) / fy
+    xr.flags.writeable = yr.flags.writeable = False
+    return xr, yr
 
 
 def backproject_pixels(us: np.ndarray, vs: np.ndarray, z: np.ndarray, intrinsics: np.ndarray,

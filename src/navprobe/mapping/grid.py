@@ -77,6 +77,17 @@ class FloorGrid:
         c = c[self.inside(c)]
         layer[c[:, 0], c[:, 1]] = True
 
+    def paint_mask(self, layer: np.ndarray, mask: np.ndarray, corner: tuple[int, int]) -> None:
+        """Set `layer` at the cells of a mask (H, W) whose element [0, 0] is world cell
+        `corner` (row, column), where they lie within the layers: `paint` of its cells."""
+        r0, c0 = corner[0] - self.origin[0], corner[1] - self.origin[1]
+        rows = slice(max(r0, 0), max(min(r0 + mask.shape[0], self.shape[0]), 0))
+        cols = slice(max(c0, 0), max(min(c0 + mask.shape[1], self.shape[1]), 0))
+        if rows.start < rows.stop and cols.start < cols.stop:
+            layer[rows, cols] |= mask[
+                rows.start - r0 : rows.stop - r0, cols.start - c0 : cols.stop - c0
+            ]
+
     def disk(self, center_xz: np.ndarray, radius_m: float) -> np.ndarray:
         """Cells (N, 2) whose centres lie within `radius_m` of a world point (x, z)."""
         n = math.ceil(radius_m / self.cell_m) + 1

@@ -20,7 +20,7 @@ BEV image: world x to the right, world z downward, `bev_scale` pixels per cell.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 import numpy as np
@@ -33,7 +33,7 @@ from navprobe.drawing.marks import polyline
 from navprobe.mapping.config import MapConfig
 from navprobe.mapping.frontiers import Frontier, find_frontiers
 from navprobe.mapping.grid import FloorGrid
-from navprobe.mapping.rays import swept_cells
+from navprobe.mapping.rays import RaySweep, reach_per_bin
 
 UNEXPLORED, FREE, OBSTACLE = (128, 128, 128), (235, 235, 228), (45, 45, 50)
 FRONTIER, AGENT = (0, 170, 210), (220, 30, 30)
@@ -95,19 +95,34 @@ class OccupancyMap:
     # -- integration -------------------------------------------------------------------------
     def integrate(self, view: View, agent_pose: Pose) -> None:
         """Add one RGB-D view taken with the agent's base at `agent_pose`."""
+        self.integrate_views([view], agent_pose)
+
+    def integrate_views(self, views: Sequence[View], agent_pose: Pose) -> None:
+        """Add RGB-D views taken with the agent's base at `agent_pose` (a panorama's), the
+        same cells as `integrate` of each in turn: the views are added one by one, but
+        the cells around a camera centre they share are measured once (`RaySweep`)."""
         cfg, base = self.config, agent_pose.xyz
-        self._current = self.level_for(base[1])
-        grid = self.grid
-        if not self.poses or self.poses[-1] != agent_pose:
-            self.poses.append(agent_pose)
-        cam = view.position[[0, 2]]
-        targets, obstacles, bin_rad = _observations(view, base[1], cfg)
-        seen = np.vstack([targets, obstacles, cam[None], base[None, [0, 2]]])
-        grid.cover(seen.min(axis=0) - cfg.margin_m, seen.max(axis=0) + cfg.margin_m)
-        world = swept_cells(cam, targets, bin_rad, cfg.cell_m)
-        grid.paint(grid.free, world - np.asarray(grid.origin))
-        grid.paint(grid.free, grid.disk(base[[0, 2]], cfg.footprint_m))
-        grid.paint(grid.obstacle, grid.cells(obstacles))
+        seen = []  # per view: camera (x, z), free rays' ends, obstacles, bin, reach per bin
+        for view in views:
+            cam, (targets, obstacles, bin_rad) = (
+                view.position[[0, 2]],
+                _observations(view, base[1], cfg),
+            )
+            reach = reach_per_bin(cam, targets, bin_rad) if len(targets) else None
+            seen.append((cam, targets, obstacles, bin_rad, reach))
+        sweeps: list[RaySweep] = []
+        for cam, targets, obstacles, bin_rad, reach in seen:
+            self._current = self.level_for(base[1])
+            grid = self.grid
+            if not self.poses or self.poses[-1] != agent_pose:
+                self.poses.append(agent_pose)
+            parts = [targets, obstacles, cam[None], base[None, [0, 2]]]
+            grid.cover(_lowest(parts) - cfg.margin_m, _highest(parts) + cfg.margin_m)
+            if reach is not None:
+                sweep = _sweep_for(sweeps, seen, cam, bin_rad, cfg.cell_m)
+                grid.paint_mask(grid.free, *sweep.swept(reach))
+            grid.paint(grid.free, grid.disk(base[[0, 2]], cfg.footprint_m))
+            grid.paint(grid.obstacle, grid.cells(obstacles))
 
     def traversable(self, radius_m: float, at: np.ndarray | None = None,
                     extra: np.ndarray | None = None,
@@ -214,6 +229,30 @@ def _observations(view: View, floor_y: float,
     targets = _cut(pts[ends & ~obstacle][:, [0, 2]], cam[[0, 2]], cfg.free_range_m)
     obstacles = np.vstack([pts[obstacle][:, [0, 2]], holes])
     return targets, obstacles, stride / float(view.intrinsics[0, 0])
+
+
+def _lowest(parts: list[np.ndarray]) -> np.ndarray:
+    """Per column, the least value of the stacked (N, 2) `parts`: `np.vstack(parts).min(
+    axis=0)` without the copy (a minimum is exact, whatever the grouping)."""
+    return np.array([np.min([p[:, k].min() for p in parts if len(p)]) for k in (0, 1)])
+
+
+def _highest(parts: list[np.ndarray]) -> np.ndarray:
+    """Per column, the greatest value of the stacked (N, 2) `parts`."""
+    return np.array([np.max([p[:, k].max() for p in parts if len(p)]) for k in (0, 1)])
+
+
+def _sweep_for(sweeps: list[RaySweep], seen: list[tuple], cam: np.ndarray, bin_rad: float,
+               cell_m: float) -> RaySweep:  # fmt: skip
+    """The sweep of `sweeps` around `cam` for `bin_rad`, or a new one (kept) that reaches
+    as far as the longest ray of every view in `seen` taken from there."""
+    for sweep in sweeps:
+        if sweep.fits(cam, bin_rad):
+            return sweep
+    reaches = [r for c, _, _, b, r in seen if r is not None and b == bin_rad
+               and np.array_equal(c, cam)]  # fmt: skip
+    sweeps.append(RaySweep(cam, bin_rad, cell_m, max(float(r.max()) for r in reaches)))
+    return sweeps[-1]
 
 
 def _floor_crossings(pts: np.ndarray, cam: np.ndarray, floor_y: float) -> np.ndarray:

@@ -53,19 +53,21 @@ class SensorDetector:
             [self.seed, self._calls, zlib.crc32(view.rgb[::64, ::64].tobytes())]
         )
         out, near = [], near_pixels(view)
-        for iid, name in sorted(view.segment_names.items()):
-            if name in self.categories:
-                det = self._detect_one(view, view_index, iid, name, rng, near)
-                if det is not None:
-                    out.append(det)
+        wanted = [(i, n) for i, n in sorted(view.segment_names.items()) if n in self.categories]
+        pixels = instance_pixels(view.segmentation, [i for i, _ in wanted])
+        for iid, name in wanted:
+            det = self._detect_one(view, view_index, pixels[iid], name, rng, near)
+            if det is not None:
+                out.append(det)
         if rng.uniform() < self.fp_rate:
             out.extend(self._false_positive(view, view_index, rng))
         return [d for d in out if d.score >= self.threshold]
 
-    def _detect_one(self, view: View, k: int, iid: int, name: str, rng,
-                    near: np.ndarray) -> Detection | None:  # fmt: skip
-        """Instance `iid`'s detection; `near` is the view's `near_pixels`."""
-        vs, us = np.nonzero(view.segmentation == iid)
+    def _detect_one(self, view: View, k: int, pixels: tuple[np.ndarray, np.ndarray], name: str,
+                    rng, near: np.ndarray) -> Detection | None:  # fmt: skip
+        """The detection of an instance whose `pixels` are (rows, columns) in row-major
+        order; `near` is the view's `near_pixels`."""
+        vs, us = pixels
         area = len(vs) / view.segmentation.size
         if area < self.min_area or rng.uniform() < self.miss_rate:
             return None
@@ -88,3 +90,24 @@ class SensorDetector:
             return []
         name = str(rng.choice(self.categories))
         return [Detection(name, round(float(rng.uniform(0.5, 0.75)), 3), box, position, k)]
+
+
+def instance_pixels(segmentation: np.ndarray,
+                    ids: Sequence[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+    """Each id's pixels in an instance image: `np.nonzero(segmentation == id)` (rows,
+    columns, row-major) for every id at once, in one pass over the image."""
+    if not ids:
+        return {}
+    ids = np.asarray(ids)
+    lo, hi = int(ids.min()), int(ids.max())
+    inside = (segmentation >= lo) & (segmentation <= hi)
+    lut = np.zeros(hi - lo + 1, bool)
+    lut[ids - lo] = True
+    flat = np.flatnonzero(inside)
+    flat = flat[lut[segmentation.ravel()[flat] - lo]]
+    found = segmentation.ravel()[flat]
+    order = np.argsort(found, kind="stable")  # each id's pixels keep their row-major order
+    flat, found = flat[order], found[order]
+    bounds = np.searchsorted(found, np.stack([ids, ids + 1]))
+    w = segmentation.shape[1]
+    return {int(i): np.divmod(flat[a:b], w) for i, a, b in zip(ids, *bounds, strict=True)}

@@ -1,0 +1,182 @@
+"""The agent's shortcuts of issue 24 item 4 give the numbers of the plain computations
+they replace: the map of a panorama's views at once, the camera's cached rays and
+inverses, the detector's one pass over the instance image. Exact equality throughout
+(no tolerance): the scripted results must not move."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from navprobe.core.camera import CameraConfig, backproject, backproject_pixels, project
+from navprobe.core.observation import View
+from navprobe.envs.builtin import BuiltinEnv
+from navprobe.mapping.occupancy import OccupancyMap, _observations
+from navprobe.mapping.rays import RaySweep, reach_per_bin, swept_cells
+from navprobe.perception.detector import SensorDetector, instance_pixels
+from navprobe.perception.panorama import capture_panorama
+from navprobe.perception.projection import pixels_position
+from navprobe.sim.episodes import iter_episodes
+
+
+@pytest.fixture(scope="module")
+def panoramas():
+    """Panoramas (320x180) along the first moves of a VLN and an ObjectNav episode."""
+    env = BuiltinEnv(camera=CameraConfig(width=320, height=180))
+    out = []
+    try:
+        for kind in ("vln", "objectnav"):
+            episode = next(iter_episodes(kind, 1, 11))
+            env.reset(episode)
+            out.append(capture_panorama(env))
+            for goal in episode.reference_path[1:3] if episode.reference_path else []:
+                env.move_to(tuple(goal), 40)
+                out.append(capture_panorama(env))
+            if kind == "objectnav":
+                env.turn(45)
+                out.append(capture_panorama(env))
+    finally:
+        env.close()
+    return out
+
+
+def reference_integrate(occupancy: OccupancyMap, view: View, agent_pose) -> None:
+    """`OccupancyMap.integrate` as it was, one view at a time with `swept_cells`."""
+    cfg, base = occupancy.config, agent_pose.xyz
+    occupancy._current = occupancy.level_for(base[1])
+    grid = occupancy.grid
+    if not occupancy.poses or occupancy.poses[-1] != agent_pose:
+        occupancy.poses.append(agent_pose)
+    cam = view.position[[0, 2]]
+    targets, obstacles, bin_rad = _observations(view, base[1], cfg)
+    seen = np.vstack([targets, obstacles, cam[None], base[None, [0, 2]]])
+    grid.cover(seen.min(axis=0) - cfg.margin_m, seen.max(axis=0) + cfg.margin_m)
+    world = swept_cells(cam, targets, bin_rad, cfg.cell_m)
+    grid.paint(grid.free, world - np.asarray(grid.origin))
+    grid.paint(grid.free, grid.disk(base[[0, 2]], cfg.footprint_m))
+    grid.paint(grid.obstacle, grid.cells(obstacles))
+
+
+def same_maps(a: OccupancyMap, b: OccupancyMap) -> bool:
+    return (len(a.levels) == len(b.levels) and a.poses == b.poses and a.level == b.level
+            and all(x.floor_y == y.floor_y and x.origin == y.origin
+                    and np.array_equal(x.free, y.free) and np.array_equal(x.obstacle, y.obstacle)
+                    for x, y in zip(a.levels, b.levels, strict=True)))  # fmt: skip
+
+
+def test_a_panorama_at_once_maps_the_cells_of_its_views_one_by_one(panoramas) -> None:
+    at_once, one_by_one, reference = OccupancyMap(), OccupancyMap(), OccupancyMap()
+    for pano in panoramas:
+        at_once.integrate_views(pano.views, pano.pose)
+        for view in pano.views:
+            one_by_one.integrate(view, pano.pose)
+            reference_integrate(reference, view, pano.pose)
+        assert same_maps(at_once, reference) and same_maps(one_by_one, reference)
+    assert at_once.grid.free.sum() > 1000 and at_once.grid.obstacle.sum() > 100
+
+
+def test_a_sweep_selects_the_cells_swept_cells_gives_each_view() -> None:
+    rng = np.random.default_rng(5)
+    bin_rad, cell = 3 / 277.0, 0.05
+    for trial in range(20):
+        origin = rng.uniform(-20, 20, 2)
+        views = []
+        for _ in range(4):  # a quadrant each, of different reach; one view close by
+            a = rng.uniform(0, math.pi / 2, 300) + rng.integers(4) * math.pi / 2
+            r = rng.uniform(0.0, rng.choice([0.3, 2.0, 5.0]), 300)
+            views.append(origin + np.column_stack([np.cos(a), np.sin(a)]) * r[:, None])
+        reaches = [reach_per_bin(origin, t, bin_rad) for t in views]
+        sweep = RaySweep(origin, bin_rad, cell, max(float(r.max()) for r in reaches))
+        for targets, reach in zip(views, reaches, strict=True):
+            mask, (r0, c0) = sweep.swept(reach)
+            got = np.argwhere(mask) + np.array([r0, c0])
+            want = swept_cells(origin, targets, bin_rad, cell)
+            assert np.array_equal(got, want), trial  # both row-major
+    with pytest.raises(ValueError, match="beyond the sweep"):
+        RaySweep(origin, bin_rad, cell, 1.0).swept(np.full(10, 2.0))
+
+
+def test_backprojection_through_cached_rays_is_that_of_each_pixel(panoramas) -> None:
+    for view in panoramas[0].views:
+        for stride in (1, 3):
+            h, w = view.depth.shape
+            vv, uu = np.mgrid[0:h:stride, 0:w:stride]
+            z = view.depth[::stride, ::stride].astype(float)
+            want = backproject_pixels(uu, vv, z, view.intrinsics, view.cam_to_world)
+            for _ in range(2):  # the second call reuses the rays
+                got = backproject(view.depth, view.intrinsics, view.cam_to_world, stride)
+                assert np.array_equal(got, want)
+
+
+def test_projection_through_the_cached_inverse_is_the_plain_one(panoramas) -> None:
+    pts = np.random.default_rng(1).uniform(-6, 6, (500, 3))
+    for view in panoramas[1].views:
+        world_to_cam = np.linalg.inv(view.cam_to_world)
+        pc = pts @ world_to_cam[:3, :3].T + world_to_cam[:3, 3]
+        z = -pc[:, 2]
+        k = view.intrinsics
+        u = k[0, 0] * pc[:, 0] / z + k[0, 2]
+        v = -k[1, 1] * pc[:, 1] / z + k[1, 2]
+        for _ in range(2):
+            uv, depth = project(pts, view.intrinsics, view.cam_to_world)
+            assert np.array_equal(uv, np.stack([u, v], axis=1)) and np.array_equal(depth, z)
+        f32 = view.cam_to_world.astype(np.float32)  # another dtype is another matrix
+        assert np.array_equal(project(pts, k, f32)[1], project(pts, k, f32.copy())[1])
+
+
+def test_instance_pixels_are_each_ids_nonzero() -> None:
+    rng = np.random.default_rng(2)
+    seg = rng.integers(-1, 40, (90, 160)).astype(np.int32)
+    seg[10:30, 50:90] = 7
+    ids = [3, 7, 39, 41, -1]  # 41 is absent
+    got = instance_pixels(seg, ids)
+    assert list(got) == ids
+    for i in ids:
+        want = np.nonzero(seg == i)
+        assert all(np.array_equal(a, b) for a, b in zip(got[i], want, strict=True))
+    assert instance_pixels(seg, []) == {}
+
+
+def reference_detect(det: SensorDetector, view: View, k: int) -> list:
+    """`SensorDetector.detect` as it was: one `np.nonzero` per instance."""
+    import zlib
+
+    from navprobe.perception.projection import near_pixels
+
+    det._calls += 1
+    rng = np.random.default_rng([det.seed, det._calls, zlib.crc32(view.rgb[::64, ::64].tobytes())])
+    out, near = [], near_pixels(view)
+    for iid, name in sorted(view.segment_names.items()):
+        if name not in det.categories:
+            continue
+        vs, us = np.nonzero(view.segmentation == iid)
+        area = len(vs) / view.segmentation.size
+        if area < det.min_area or rng.uniform() < det.miss_rate:
+            continue
+        seen = near[vs, us]
+        position = pixels_position(view, vs[seen], us[seen])
+        if position is None:
+            continue
+        box = (int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1)
+        size = min(1.0, area / 0.03)
+        score = float(np.clip(0.55 + 0.4 * size + rng.normal(0.0, 0.06), 0.0, 0.99))
+        out.append((name, round(score, 3), box, position, k))
+    if rng.uniform() < det.fp_rate:
+        out += [(d.category, d.score, d.box, d.position, d.view)
+                for d in det._false_positive(view, k, rng)]  # fmt: skip
+    return [d for d in out if d[1] >= det.threshold]
+
+
+def test_the_detector_finds_what_one_pass_per_instance_found(panoramas) -> None:
+    names = sorted({n for p in panoramas for v in p.views for n in v.segment_names.values()})
+    fast = SensorDetector(names, false_positive_rate=0.3, seed=4)
+    slow = SensorDetector(names, false_positive_rate=0.3, seed=4)
+    found = 0
+    for pano in panoramas:
+        for k, view in enumerate(pano.views):
+            got = [(d.category, d.score, d.box, d.position, d.view) for d in fast.detect(view, k)]
+            assert got == reference_detect(slow, view, k)
+            found += len(got)
+    assert found > 10
