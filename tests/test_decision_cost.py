@@ -9,12 +9,30 @@ import math
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from navprobe.core.camera import CameraConfig, backproject, backproject_pixels, project
+from navprobe.core.geometry import forward_vector
 from navprobe.core.observation import View
+from navprobe.drawing.marks import polyline
 from navprobe.envs.builtin import BuiltinEnv
-from navprobe.mapping.occupancy import OccupancyMap, _observations
+from navprobe.mapping.config import FssConfig
+from navprobe.mapping.grid import FloorGrid, _traversable
+from navprobe.mapping.occupancy import (
+    AGENT,
+    ARROW_M,
+    FREE,
+    FRONTIER,
+    OBSTACLE,
+    UNEXPLORED,
+    OccupancyMap,
+    _observations,
+    repeated_cells,
+)
+from navprobe.mapping.overlays import BEV_MARGIN_M, crop_scaled, legible_bev
+from navprobe.mapping.planner import Planner
 from navprobe.mapping.rays import RaySweep, reach_per_bin, swept_cells
+from navprobe.mapping.visibility import visible_pixels
 from navprobe.perception.detector import SensorDetector, instance_pixels
 from navprobe.perception.panorama import capture_panorama
 from navprobe.perception.projection import pixels_position
@@ -180,3 +198,105 @@ def test_the_detector_finds_what_one_pass_per_instance_found(panoramas) -> None:
             assert got == reference_detect(slow, view, k)
             found += len(got)
     assert found > 10
+
+
+def test_traversable_off_unexplored_on_its_window_is_that_of_the_whole_grid(panoramas) -> None:
+    occupancy = OccupancyMap()
+    rng = np.random.default_rng(3)
+    checked = 0
+    for pano in panoramas:
+        occupancy.integrate_views(pano.views, pano.pose)
+        grid = occupancy.grid
+        at = grid.cells(pano.pose.xyz[[0, 2]])[0]
+        extras = [None, np.zeros(grid.shape, bool)]
+        extras[1][:8, -12:] = True  # a "staircase" in a corner, off the free cells
+        for extra in extras:
+            for radius in (0.1, 0.18):
+                got = occupancy.traversable(radius, pano.pose.xyz, extra, off_unexplored=True)
+                want = _traversable(grid.free, grid.obstacle, extra, 2, radius, grid.cell_m,
+                                    True, at)  # fmt: skip
+                assert np.array_equal(got, want)
+                checked += int(got.sum() > 100)
+    for _ in range(30):  # free blobs reaching the grid's edges, obstacles, gaps to fill
+        grid = FloorGrid(0.0, 0.05)
+        grid.cover(np.zeros(2), rng.uniform(1.0, 4.0, 2))
+        grid.free[:] = ndimage.binary_dilation(rng.uniform(size=grid.shape) < 0.02, iterations=4)
+        grid.obstacle[:] = rng.uniform(size=grid.shape) < 0.01
+        grid.free[rng.uniform(size=grid.shape) < 0.05] = False
+        at = rng.uniform(0, 1, 2)
+        want = _traversable(grid.free, grid.obstacle, None, 2, 0.1, 0.05, True, grid.cells(at)[0])
+        assert np.array_equal(grid.traversable(0.1, at, 0.1, None, True), want)
+    assert checked >= 4
+
+
+def reference_visible_pixels(points, views, tolerance_m):
+    """`visible_pixels` as it was (np.clip)."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    seen = np.zeros((len(views), len(pts)), bool)
+    pixels = np.zeros((len(views), len(pts), 2))
+    for k, view in enumerate(views):
+        uv, z = project(pts, view.intrinsics, view.cam_to_world)
+        w, h = view.size
+        inside = (z > view.min_depth) & (uv[:, 0] >= 0) & (uv[:, 0] < w)
+        inside &= (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        u = np.clip(uv[:, 0].astype(int), 0, w - 1)
+        v = np.clip(uv[:, 1].astype(int), 0, h - 1)
+        seen[k] = inside & (view.depth[v, u] >= z - tolerance_m)
+        pixels[k] = uv
+    return seen, pixels
+
+
+def test_visibility_is_the_plain_test(panoramas) -> None:
+    pano = panoramas[0]
+    pts = pano.pose.xyz + np.random.default_rng(4).uniform(-5, 5, (400, 3)) * [1, 0.2, 1]
+    got, want = visible_pixels(pts, pano.views, 0.1), reference_visible_pixels(pts, pano.views, 0.1)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    assert got[0].any() and not got[0].all()
+
+
+def test_paths_follow_the_planners_predecessors(panoramas) -> None:
+    occupancy = OccupancyMap()
+    for pano in panoramas[:3]:
+        occupancy.integrate_views(pano.views, pano.pose)
+    pose, cfg = panoramas[2].pose, FssConfig()
+    trav = occupancy.traversable(cfg.agent_radius_m, pose.xyz, off_unexplored=True)
+    planner = Planner(occupancy.grid, trav, pose.xyz, cfg)
+    for cell in np.argwhere(planner.reachable)[::97]:
+        x, z = occupancy.grid.centers(cell)[0]
+        path = planner.path_to(np.array([x, pose.xyz[1], z]))
+        nodes = [int(planner._index[cell[0], cell[1]])]
+        while planner._pred[nodes[-1]] >= 0:
+            nodes.append(planner._pred[nodes[-1]])
+        xz = occupancy.grid.centers(planner._cells[nodes[::-1]])
+        assert np.array_equal(path[:, [0, 2]], xz) and (path[:, 1] == pose.xyz[1]).all()
+
+
+def test_the_bev_picture_is_each_cell_repeated_and_its_crop_the_plain_one(panoramas) -> None:
+    occupancy = OccupancyMap()
+    for pano in panoramas[:2]:
+        occupancy.integrate_views(pano.views, pano.pose)
+    img, s, pose = occupancy.bev_image(), occupancy.config.bev_scale, occupancy.pose
+    cells = np.empty((*occupancy.grid.shape, 3), np.uint8)  # _draw_bev as it was
+    cells[:] = UNEXPLORED
+    cells[occupancy.grid.free] = FREE
+    cells[occupancy.grid.obstacle] = OBSTACLE
+    for f in occupancy.frontiers():
+        cells[f.cells[:, 0], f.cells[:, 1]] = FRONTIER
+    plain = np.ascontiguousarray(cells.repeat(s, axis=0).repeat(s, axis=1))
+    tip = pose.xyz + ARROW_M * forward_vector(pose.yaw)
+    plain = polyline(plain, occupancy.to_px(np.stack([pose.xyz, tip])), AGENT, 3, arrow=True)
+    assert np.array_equal(img, plain)
+    rng = np.random.default_rng(6)
+    for h, w in ((1, 1), (7, 300), (262, 300), (517, 813), (1601, 1203)):
+        small = rng.integers(0, 255, (h, w, 3), dtype=np.uint8)
+        assert np.array_equal(repeated_cells(small, s), small.repeat(s, axis=0).repeat(s, axis=1))
+    assert not occupancy.bev_image(copy=False).flags.writeable
+    keep = [panoramas[1].pose.xyz + np.array([6.0, 0.0, -4.0])]
+    cells_uv = np.argwhere(occupancy.grid.explored)[:, ::-1] * s  # legible_bev as it was
+    pts = occupancy.to_px(np.array([occupancy.pose.xyz, *keep], float))
+    margin = BEV_MARGIN_M / occupancy.config.cell_m * s
+    want, want_px = crop_scaled(occupancy.bev_image(), occupancy.to_px,
+                                np.vstack([cells_uv, pts]), margin)  # fmt: skip
+    got, got_px = legible_bev(occupancy, keep)
+    assert np.array_equal(got, want) and got.flags.writeable
+    assert np.array_equal(got_px(np.array(keep)), want_px(np.array(keep)))

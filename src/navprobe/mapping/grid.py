@@ -109,26 +109,26 @@ class FloorGrid:
         blocks); restricted to the 8-connected component of the cell of `at_xz` (or of
         the nearest open cell when that one is blocked).
         """
-        free = _closed(self.free, round(gap_m / self.cell_m))
-        blocked = self.obstacle | ~free if off_unexplored else self.obstacle
-        if extra is not None:
-            blocked = blocked & ~extra
-        open_ = free & ~self.obstacle & (self.clearance(blocked) >= radius_m)
-        if extra is not None:
-            open_ |= extra
-        cells = np.argwhere(open_)
-        if cells.size == 0:
-            return open_
-        labels, _ = ndimage.label(open_, structure=EIGHT)
-        start = self.cells(np.asarray(at_xz))[0]
-        nearest = cells[np.argmin(((cells - start) ** 2).sum(axis=1))]
-        return labels == labels[nearest[0], nearest[1]]
+        gap = round(gap_m / self.cell_m)
+        at = self.cells(np.asarray(at_xz))[0]
+        if not off_unexplored:
+            return _traversable(self.free, self.obstacle, extra, gap, radius_m, self.cell_m,
+                                False, at)  # fmt: skip
+        # Kept off unexplored cells, nothing outside the box of the free (and extra) cells
+        # is open, and each cell's nearest blocked one lies within a ring around it: the
+        # box and a ring wider than the gap filling are all that is computed.
+        window = bbox(self.free if extra is None else self.free | extra, pad=2 * gap + 2)
+        out = np.zeros(self.shape, bool)
+        if window[0].start < window[0].stop:
+            corner = np.array([window[0].start, window[1].start])
+            out[window] = _traversable(self.free[window], self.obstacle[window],
+                                       None if extra is None else extra[window], gap, radius_m,
+                                       self.cell_m, True, at - corner)  # fmt: skip
+        return out
 
     def clearance(self, blocked: np.ndarray) -> np.ndarray:
         """Metres from each cell centre to the nearest edge of a `blocked` cell (inf if none)."""
-        if not blocked.any():
-            return np.full(self.shape, np.inf)
-        return (ndimage.distance_transform_edt(~blocked) - 0.5) * self.cell_m
+        return _clearance(blocked, self.cell_m)
 
     def line_is_clear(self, a_xz: np.ndarray, b_xz: np.ndarray) -> bool:
         """Whether every cell on the segment a-b (world x, z) is free and not an obstacle."""
@@ -138,6 +138,31 @@ class FloorGrid:
         if not self.inside(line).all():
             return False
         return bool((self.free & ~self.obstacle)[line[:, 0], line[:, 1]].all())
+
+
+def _traversable(free: np.ndarray, obstacle: np.ndarray, extra: np.ndarray | None, gap: int,
+                 radius_m: float, cell_m: float, off_unexplored: bool,
+                 start: np.ndarray) -> np.ndarray:  # fmt: skip
+    """`FloorGrid.traversable` on layers (`gap` cells of gap filling, `start` a cell)."""
+    free = _closed(free, gap)
+    blocked = obstacle | ~free if off_unexplored else obstacle
+    if extra is not None:
+        blocked = blocked & ~extra
+    open_ = free & ~obstacle & (_clearance(blocked, cell_m) >= radius_m)
+    if extra is not None:
+        open_ |= extra
+    cells = np.argwhere(open_)
+    if cells.size == 0:
+        return open_
+    labels, _ = ndimage.label(open_, structure=EIGHT)
+    nearest = cells[np.argmin(((cells - start) ** 2).sum(axis=1))]
+    return labels == labels[nearest[0], nearest[1]]
+
+
+def _clearance(blocked: np.ndarray, cell_m: float) -> np.ndarray:
+    if not blocked.any():
+        return np.full(blocked.shape, np.inf)
+    return (ndimage.distance_transform_edt(~blocked) - 0.5) * cell_m
 
 
 def _closed(mask: np.ndarray, radius: int) -> np.ndarray:

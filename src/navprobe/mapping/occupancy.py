@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import TypeVar
 
+import cv2
 import numpy as np
 from skimage.draw import polygon
 
@@ -162,12 +163,14 @@ class OccupancyMap:
             self._memo.get("frontiers", grid, (), lambda: find_frontiers(grid, self.config))
         )
 
-    def bev_image(self) -> np.ndarray:
+    def bev_image(self, copy: bool = True) -> np.ndarray:
         """RGB uint8 picture of the current level: unexplored grey, free light, obstacles
         dark, frontiers blue, the agent's pose as a red arrow; x right, z down. A fresh
-        copy of a picture drawn once while the cells and the pose stay the same."""
+        copy of a picture drawn once while the cells and the pose stay the same (that
+        picture itself, read-only, with `copy=False`)."""
         grid, pose = self.grid, self.pose
-        return self._memo.get("bev", grid, (self._current, pose), self._draw_bev).copy()
+        img = self._memo.get("bev", grid, (self._current, pose), self._draw_bev)
+        return img.copy() if copy else img
 
     def _draw_bev(self) -> np.ndarray:
         grid = self.grid
@@ -177,8 +180,7 @@ class OccupancyMap:
         img[grid.obstacle] = OBSTACLE
         for f in self.frontiers(grid):
             img[f.cells[:, 0], f.cells[:, 1]] = FRONTIER
-        s = self.config.bev_scale
-        img = np.ascontiguousarray(img.repeat(s, axis=0).repeat(s, axis=1))
+        img = repeated_cells(img, self.config.bev_scale)
         tip = self.pose.xyz + ARROW_M * forward_vector(self.pose.yaw)
         img = polyline(img, self.to_px(np.stack([self.pose.xyz, tip])), AGENT, 3, arrow=True)
         img.flags.writeable = False
@@ -189,6 +191,13 @@ class OccupancyMap:
         (N, 3); pixel (u, v) spans [u, u + 1) x [v, v + 1)."""
         xz = np.asarray(points_xyz, float).reshape(-1, 3)[:, [0, 2]]
         return self.grid.to_cells(xz)[:, ::-1] * self.config.bev_scale
+
+
+def repeated_cells(img: np.ndarray, scale: int) -> np.ndarray:
+    """Each pixel of `img` as a `scale` x `scale` block: `img.repeat(scale, axis=0).repeat(
+    scale, axis=1)`, by cv2's bit-exact nearest neighbour (5x faster)."""
+    h, w = img.shape[:2]
+    return cv2.resize(img, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST_EXACT)
 
 
 class _LayerMemo:

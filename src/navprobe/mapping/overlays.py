@@ -34,6 +34,7 @@ from navprobe.drawing.marks import (
 )
 from navprobe.mapping.config import FssConfig
 from navprobe.mapping.fss import Candidate
+from navprobe.mapping.grid import bbox
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.visibility import visible_pixels
 
@@ -219,11 +220,15 @@ def legible_bev(
     """The current level's BEV cropped to the explored cells, the agent and the points
     `keep` (world x, y, z), plus `BEV_MARGIN_M`, then scaled (nearest neighbour, so cells
     stay crisp); and the world -> pixel map of the result."""
-    cells = np.argwhere(occupancy.grid.explored)[:, ::-1] * occupancy.config.bev_scale
     pts = occupancy.to_px(np.array([occupancy.pose.xyz, *keep], float))
-    uv = np.vstack([cells, pts]) if len(cells) else pts
+    rows, cols = bbox(occupancy.grid.explored, pad=0)
+    if rows.start < rows.stop:  # the explored cells' pixel corners, as (u, v): what their
+        # every (column, row) * scale would add to the extremes of `uv`
+        s = occupancy.config.bev_scale
+        corners = np.array([[cols.start, rows.start], [cols.stop - 1, rows.stop - 1]]) * s
+        pts = np.vstack([corners, pts])
     margin = BEV_MARGIN_M / occupancy.config.cell_m * occupancy.config.bev_scale
-    return crop_scaled(occupancy.bev_image(), occupancy.to_px, uv, margin)
+    return crop_scaled(occupancy.bev_image(copy=False), occupancy.to_px, pts, margin)
 
 
 def legible_crop(

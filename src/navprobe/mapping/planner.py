@@ -38,6 +38,7 @@ class Planner:
         self._index[self._cells[:, 0], self._cells[:, 1]] = np.arange(len(self._cells))
         self._dist = np.full(len(self._cells), np.inf)
         self._pred = np.full(len(self._cells), -9999)
+        self._pred_list: list[int] | None = None
         node = self._nearest_node(np.asarray(start, float)[[0, 2]])
         if node >= 0:
             graph = _graph(self._index[window], _cost_factor(mask, grid.cell_m, config),
@@ -80,9 +81,11 @@ class Planner:
         node = self._node(np.asarray(goal, float))
         if node < 0 or not np.isfinite(self._dist[node]):
             return None
-        nodes = [node]
-        while self._pred[nodes[-1]] >= 0:
-            nodes.append(self._pred[nodes[-1]])
+        if self._pred_list is None:  # Python ints: the walk below reads one per step
+            self._pred_list = self._pred.tolist()
+        pred, nodes = self._pred_list, [node]
+        while pred[nodes[-1]] >= 0:
+            nodes.append(pred[nodes[-1]])
         xz = self.grid.centers(self._cells[nodes[::-1]])
         return np.column_stack([xz[:, 0], np.full(len(xz), self.y), xz[:, 1]])
 

@@ -25,10 +25,10 @@ def visible_pixels(points: np.ndarray, views: Sequence[View],
     for k, view in enumerate(views):
         uv, z = project(pts, view.intrinsics, view.cam_to_world)
         w, h = view.size
-        inside = (z > view.min_depth) & (uv[:, 0] >= 0) & (uv[:, 0] < w)
-        inside &= (uv[:, 1] >= 0) & (uv[:, 1] < h)
-        u = np.clip(uv[:, 0].astype(int), 0, w - 1)
-        v = np.clip(uv[:, 1].astype(int), 0, h - 1)
-        seen[k] = inside & (view.depth[v, u] >= z - tolerance_m)
+        us, vs = uv[:, 0], uv[:, 1]
+        inside = (z > view.min_depth) & (us >= 0) & (us < w) & (vs >= 0) & (vs < h)
+        u = np.minimum(np.maximum(us.astype(int), 0), w - 1)  # np.clip, without its overhead
+        v = np.minimum(np.maximum(vs.astype(int), 0), h - 1)
+        np.logical_and(inside, view.depth[v, u] >= z - tolerance_m, out=seen[k])
         pixels[k] = uv
     return seen, pixels
