@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gzip
+import itertools
 import json
 import subprocess
 import sys
@@ -144,3 +145,27 @@ def test_export_habitat_writes_a_data_root_the_habitat_configs_read(tmp_path):
                           for h in houses)  # fmt: skip
     bad = navprobe("sim", "export-habitat", "--kind", "mp3d", "--count", "1", "--out", str(root))
     assert bad.returncode != 0 and "--kind must be one of vln, rxr, objectnav" in bad.stderr
+
+
+@pytest.mark.parametrize("command", [["run"], ["eval"], ["sim", "export-habitat"]])
+def test_help_descriptions_wrap_as_paragraphs_at_80_columns(command):
+    """Each paragraph of a command's description is reflowed to the terminal: no line
+    ends where the next word would have fitted (a docstring's own line breaks are not
+    kept)."""
+    from typer.testing import CliRunner
+
+    from navprobe.cli.main import app
+
+    res = CliRunner().invoke(app, [*command, "--help"], env={"COLUMNS": "80"})
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    start = next(i for i, line in enumerate(lines) if "Usage:" in line) + 1
+    description = [line.strip() for line in lines[start:] if not line.startswith("╭")]
+    description = description[: next(i for i, line in enumerate(lines[start:])
+                                     if line.startswith("╭"))]  # fmt: skip
+    paragraphs = "\n".join(description).strip().split("\n\n")
+    assert len(paragraphs) >= 2
+    for paragraph in paragraphs:
+        rows = paragraph.splitlines()
+        for line, following in itertools.pairwise(rows):  # the next word would have fitted
+            assert len(line) + 1 + len(following.split()[0]) > 78, paragraph

@@ -12,7 +12,8 @@ from navprobe.cli.errors import fail
 LOG_LEVELS = ("debug", "info", "warning", "error")
 
 app = typer.Typer(help="NavProbe: evidence-grounded zero-shot navigation.", no_args_is_help=True,
-                  pretty_exceptions_enable=False, add_completion=False)  # fmt: skip
+                  pretty_exceptions_enable=False, add_completion=False,
+                  rich_markup_mode="markdown")  # fmt: skip
 app.add_typer(sim.app, name="sim")
 app.add_typer(dataset.app, name="dataset")
 app.add_typer(serve_env.app, name="serve-env")
