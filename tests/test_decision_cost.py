@@ -14,9 +14,10 @@ from scipy import ndimage
 from navprobe.core.camera import CameraConfig, backproject, backproject_pixels, project
 from navprobe.core.geometry import forward_vector
 from navprobe.core.observation import View
-from navprobe.drawing.marks import polyline
+from navprobe.drawing.marks import labelled_box, labelled_square, numbered_circle, polyline
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.config import FssConfig
+from navprobe.mapping.fss import sample_candidates
 from navprobe.mapping.grid import FloorGrid, _traversable
 from navprobe.mapping.occupancy import (
     AGENT,
@@ -29,9 +30,18 @@ from navprobe.mapping.occupancy import (
     _observations,
     repeated_cells,
 )
-from navprobe.mapping.overlays import BEV_MARGIN_M, crop_scaled, legible_bev
+from navprobe.mapping.overlays import (
+    BEV_MARGIN_M,
+    NODE_FILL,
+    circle_radius,
+    crop_scaled,
+    draw_views,
+    legible_bev,
+    place_mark_size,
+)
 from navprobe.mapping.planner import Planner
 from navprobe.mapping.rays import RaySweep, reach_per_bin, swept_cells
+from navprobe.mapping.skeleton import _lexsort3
 from navprobe.mapping.visibility import visible_pixels
 from navprobe.perception.detector import SensorDetector, instance_pixels
 from navprobe.perception.panorama import capture_panorama
@@ -300,3 +310,57 @@ def test_the_bev_picture_is_each_cell_repeated_and_its_crop_the_plain_one(panora
     got, got_px = legible_bev(occupancy, keep)
     assert np.array_equal(got, want) and got.flags.writeable
     assert np.array_equal(got_px(np.array(keep)), want_px(np.array(keep)))
+
+
+def test_the_medial_axis_order_is_lexsorts() -> None:
+    rng = np.random.default_rng(8)
+    for n in (0, 1, 5, 1000, 20000):
+        distance = np.sqrt(rng.integers(0, 40, n)).astype(float)  # many ties, as an EDT's
+        corner = rng.integers(0, 10, n)
+        tiebreaker = rng.permutation(n)
+        want = np.lexsort((tiebreaker, corner, distance))
+        assert np.array_equal(_lexsort3(tiebreaker, corner, distance), want)
+
+
+def reference_draw_views(views, candidates, visited_nodes=None, landmark_boxes=None, tol=0.1):
+    """`draw_views` as it was: everything drawn on fresh copies."""
+    images = [v.rgb.copy() for v in views]
+    for k, boxes in (landmark_boxes or {}).items():
+        for label, box in boxes:
+            labelled_box(images[k], box, label)
+    nodes = visited_nodes or {}
+    if nodes:
+        seen, pixels = visible_pixels(np.array(list(nodes.values())), views, tol)
+        ids = list(nodes)
+        for k, img in enumerate(images):
+            for n in np.flatnonzero(seen[k]):
+                half, scale = place_mark_size(img.shape[1])
+                labelled_square(img, pixels[k, n], str(ids[n]), half, NODE_FILL, scale)
+    for c in candidates:
+        for k, uv in c.pixels.items():
+            numbered_circle(images[k], uv, c.label, radius=circle_radius(views[k].size[0]))
+    return images
+
+
+def test_views_drawn_again_with_the_same_marks_are_drawn_as_before(panoramas) -> None:
+    occupancy = OccupancyMap()
+    for pano in panoramas[:2]:
+        occupancy.integrate_views(pano.views, pano.pose)
+    a, b = panoramas[1], panoramas[0]
+    cands = sample_candidates(occupancy, a.views, a.pose)
+    visited = {"n0": b.pose.position, "n7": tuple(a.pose.xyz + np.array([1.0, 0.0, 0.5]))}
+    boxes = {0: [("L1", (10, 20, 60, 90))], 2: [("L4", (100, 30, 140, 70))]}
+    calls = [  # (views, candidates, visited, boxes): repeated, then each part changed
+        (a.views, [], visited, boxes), (a.views, cands, visited, boxes),
+        (a.views, [], visited, boxes), (a.views, cands, {"n0": visited["n0"]}, boxes),
+        (a.views, cands, visited, {0: boxes[0]}), (b.views, cands[:1], visited, boxes),
+        (list(a.views), [], visited, boxes), (a.views, [], None, None),
+    ]  # fmt: skip
+    for views, c, v, bx in calls:
+        got = draw_views(views, c, v, bx)
+        want = reference_draw_views(views, c, v, bx)
+        assert all(
+            np.array_equal(x, y) and x.flags.writeable for x, y in zip(got, want, strict=True)
+        )
+        got[0][:] = 0  # the caller's copies: drawing on them changes no later picture
+    assert len(cands) >= 2

@@ -111,11 +111,49 @@ def draw_views(
     """Copies of the views' RGB images with landmark boxes (by view index: (label, pixel
     box x0, y0, x1, y1)), visited nodes (id -> world x, y, z of their base, drawn where
     that point passes the candidates' visibility test) and candidate labels."""
+    marked = _marked_views(views, visited_nodes or {}, landmark_boxes or {}, depth_tolerance_m)
+    images = [img.copy() for img in marked]
+    for c in candidates:
+        for k, uv in c.pixels.items():
+            numbered_circle(images[k], uv, c.label, radius=circle_radius(views[k].size[0]))
+    return images
+
+
+class _Marked:
+    """The views with their landmark boxes and visited nodes (what `draw_views` draws
+    before the candidates) of the latest call, read-only: a decision draws its place's
+    views so three times (the executive's, the skill policy's with and without the
+    candidates), with the same marks. Reused when the views are the same objects and the
+    nodes and boxes are equal."""
+
+    latest: tuple | None = None
+
+    @classmethod
+    def get(cls, views: Sequence[View], key: tuple) -> list[np.ndarray] | None:
+        made = cls.latest
+        if (
+            made is not None
+            and made[1] == key
+            and len(made[0]) == len(views)
+            and all(a is b for a, b in zip(made[0], views, strict=True))
+        ):
+            return made[2]
+        return None
+
+
+def _marked_views(views: Sequence[View], nodes: Mapping[str, Sequence[float]],
+                  landmark_boxes: Mapping[int, Sequence[tuple[str, Box]]],
+                  depth_tolerance_m: float) -> list[np.ndarray]:  # fmt: skip
+    key = (tuple((str(n), tuple(float(v) for v in p)) for n, p in nodes.items()),
+           tuple((k, tuple((label, tuple(int(v) for v in box)) for label, box in boxes))
+                 for k, boxes in landmark_boxes.items()), depth_tolerance_m)  # fmt: skip
+    made = _Marked.get(views, key)
+    if made is not None:
+        return made
     images = [v.rgb.copy() for v in views]
-    for k, boxes in (landmark_boxes or {}).items():
+    for k, boxes in landmark_boxes.items():
         for label, box in boxes:
             labelled_box(images[k], box, label)
-    nodes = visited_nodes or {}
     if nodes:
         seen, pixels = visible_pixels(np.array(list(nodes.values())), views, depth_tolerance_m)
         ids = list(nodes)
@@ -123,9 +161,9 @@ def draw_views(
             for n in np.flatnonzero(seen[k]):
                 half, scale = place_mark_size(img.shape[1])
                 labelled_square(img, pixels[k, n], str(ids[n]), half, NODE_FILL, scale)
-    for c in candidates:
-        for k, uv in c.pixels.items():
-            numbered_circle(images[k], uv, c.label, radius=circle_radius(views[k].size[0]))
+    for img in images:
+        img.flags.writeable = False
+    _Marked.latest = (list(views), key, images)
     return images
 
 

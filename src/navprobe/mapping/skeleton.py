@@ -53,7 +53,7 @@ def medial_axis(image: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     j = np.ascontiguousarray(j[result], dtype=np.intp)
     result = np.ascontiguousarray(result, np.uint8)
     tiebreaker = np.random.default_rng(seed).permutation(np.arange(masked.sum()))
-    order = np.lexsort((tiebreaker, corner_score[masked], distance))
+    order = _lexsort3(tiebreaker, corner_score[masked], distance)
     _skeletonize_loop(result, i, j, np.ascontiguousarray(order, dtype=np.int32), keep_table)
     return result.astype(bool), store_distance
 
@@ -71,3 +71,16 @@ def _tables() -> tuple[np.ndarray, np.ndarray]:
     keep = np.ascontiguousarray(centre & (splits | thin), dtype=np.uint8)
     corners = np.array([9 - np.sum(_pattern_of(k)) for k in range(512)])
     return keep, corners
+
+
+def _lexsort3(tiebreaker: np.ndarray, corner: np.ndarray, distance: np.ndarray) -> np.ndarray:
+    """`np.lexsort((tiebreaker, corner, distance))` for a permutation `tiebreaker` and
+    non-negative integer `corner` scores: one sort of a single integer key (the rank of
+    each distance, then the corner score, then the tiebreaker; all keys distinct, so the
+    order is the same), twice as fast as three stable sorts."""
+    n = len(distance)
+    if n == 0:
+        return np.zeros(0, np.intp)
+    _, rank = np.unique(distance, return_inverse=True)
+    span = int(corner.max()) + 1
+    return np.argsort((rank.astype(np.int64) * span + corner) * n + tiebreaker)
