@@ -38,6 +38,7 @@ from navprobe.mapping.rays import RaySweep, reach_per_bin
 
 UNEXPLORED, FREE, OBSTACLE = (128, 128, 128), (235, 235, 228), (45, 45, 50)
 FRONTIER, AGENT = (0, 170, 210), (220, 30, 30)
+CELL_COLOURS = np.array([UNEXPLORED, FREE, OBSTACLE, OBSTACLE], np.uint8)  # by free + 2 obstacle
 ARROW_M = 0.6  # length of the agent's heading arrow on the BEV, metres
 T = TypeVar("T")
 
@@ -174,10 +175,9 @@ class OccupancyMap:
 
     def _draw_bev(self) -> np.ndarray:
         grid = self.grid
-        img = np.empty((*grid.shape, 3), np.uint8)
-        img[:] = UNEXPLORED
-        img[grid.free] = FREE
-        img[grid.obstacle] = OBSTACLE
+        # each cell's colour by its layers (unexplored, free, obstacle over free): a palette
+        codes = grid.free.view(np.uint8) | (grid.obstacle.view(np.uint8) << 1)
+        img = np.take(CELL_COLOURS, codes, axis=0)
         for f in self.frontiers(grid):
             img[f.cells[:, 0], f.cells[:, 1]] = FRONTIER
         img = repeated_cells(img, self.config.bev_scale)
