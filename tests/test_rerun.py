@@ -105,8 +105,10 @@ def test_every_command_and_the_built_in_datasets_share_one_default_seed(tmp_path
         env = {**os.environ, "COLUMNS": "200"}
         shown = subprocess.run([str(NAVPROBE), *command, "--help"], capture_output=True,
                                text=True, env=env).stdout  # fmt: skip
-        line = next(x for x in shown.splitlines() if "--seed" in x)
-        assert f"[default: {DEFAULT_SEED}]" in line, (command, line)
+        rows = shown.splitlines()
+        at = next(i for i, x in enumerate(rows) if "--seed" in x)
+        option = " ".join(rows[at : at + 2])  # its help, then its default on the next row
+        assert f"[default: {DEFAULT_SEED}]" in option, (command, option)
 
 
 def test_log_level_is_checked_and_applied(tmp_path):
