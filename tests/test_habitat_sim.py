@@ -21,7 +21,10 @@ from navprobe.episodes.formats import load_episodes
 from navprobe.sim import habitat_export
 from navprobe.sim.episodes import iter_episodes
 
-pytestmark = requires_habitat
+# one worker plays this module, so that each Habitat server (half a minute to start) and
+# the data root are made once per run, not once per worker
+pytestmark = [*requires_habitat, pytest.mark.xdist_group("habitat_sim")]
+VLN_DECISIONS = 3  # enough for the VLN episode's detections: it checks that it plays
 NAVPROBE = Path(sys.executable).with_name("navprobe")
 CROSS_FLOOR = 3  # index of the VLN episode from floor 1 down to floor 0 (seed 7)
 
@@ -170,8 +173,9 @@ def test_a_goal_above_a_blocked_spot_is_walked_to_on_the_agents_floor(r2r, data_
     assert move.path and all(abs(p.xyz[1]) < 0.3 for p in move.path)
 
 
-def _run(address: str, episode_ref: str, out: Path) -> dict:
-    cmd = [str(NAVPROBE), "run", "--env", address, "--episode", episode_ref, "--out", str(out)]
+def _run(address: str, episode_ref: str, out: Path, *flags: str) -> dict:
+    cmd = [str(NAVPROBE), "run", "--env", address, "--episode", episode_ref, "--out", str(out),
+           *flags]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600,
                           env={"NAVPROBE_ENV_TOKEN": TOKEN, "PATH": "/usr/bin:/bin"})  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
@@ -185,7 +189,8 @@ def _detections(out: Path) -> int:
 
 def test_scripted_agent_plays_a_vln_episode_on_habitat(r2r, data_root, tmp_path):
     folder = habitat_export.episode_folder(data_root, "vln", "val")
-    got = _run(r2r, f"{folder / 'val.json.gz'}#0", tmp_path / "vln")
+    got = _run(r2r, f"{folder / 'val.json.gz'}#0", tmp_path / "vln", "--max-decisions",
+               str(VLN_DECISIONS))  # fmt: skip
     assert got["error"] is None and {"success", "spl", "ndtw", "path_length"} <= set(got)
     assert _detections(tmp_path / "vln") > 0  # the sensor detector saw Habitat's segmentation
 
