@@ -35,6 +35,7 @@ from navprobe.mapping.overlays import (
     NODE_FILL,
     circle_radius,
     crop_scaled,
+    draw_path,
     draw_views,
     legible_bev,
     place_mark_size,
@@ -364,3 +365,14 @@ def test_views_drawn_again_with_the_same_marks_are_drawn_as_before(panoramas) ->
         )
         got[0][:] = 0  # the caller's copies: drawing on them changes no later picture
     assert len(cands) >= 2
+
+
+def test_a_path_drawn_in_place_is_the_path_drawn_on_copies(panoramas) -> None:
+    a, b = panoramas[1], panoramas[0]
+    images = draw_views(a.views, [], {"n0": b.pose.position})
+    path = np.linspace(b.pose.xyz, a.pose.xyz, 12)
+    want = draw_path(images, a.views, path)
+    got = draw_path(images, a.views, path, copy=False)
+    assert all(x is y for x, y in zip(got, images, strict=True))
+    assert all(np.array_equal(x, y) for x, y in zip(got, want, strict=True))
+    assert any(not np.array_equal(x, v.rgb) for x, v in zip(got, a.views, strict=True))

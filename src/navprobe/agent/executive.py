@@ -185,11 +185,11 @@ def executive_views_twin(mem: EpisodeMemory, place: Place) -> tuple[list, PlaceV
     for det in node.detections:
         boxes.setdefault(det.view, []).append((det.landmark_id, det.box))
     visited = {n: p.pose.position for n, p in mem.graph.nodes.items() if n != place.node_id}
-    images = draw_views(place.views, [], visited, boxes)
+    images = draw_views(place.views, [], visited, boxes)  # copies: the path goes on them
     arrived = [e for e in mem.graph.edges.values() if e.target == place.node_id]
     path = path_points(arrived[-1]) if arrived else np.zeros((0, 3))
     twin = place_views(mem.graph, place, visited, path)
-    return (draw_path(images, place.views, path) if arrived else images), twin
+    return (draw_path(images, place.views, path, copy=False) if arrived else images), twin
 
 
 def place_views(graph: EpisodicGraph, place: Place, visited: dict | None = None,

@@ -187,11 +187,12 @@ PATH_COLOR = (255, 60, 200)
 
 def draw_path(
     images: Sequence[np.ndarray], views: Sequence[View], points: np.ndarray,
-    depth_tolerance_m: float = FssConfig.depth_tolerance_m,
+    depth_tolerance_m: float = FssConfig.depth_tolerance_m, copy: bool = True,
 ) -> list[np.ndarray]:  # fmt: skip
     """The floor path `points` (N, 3, world) drawn on copies of `images` (the views'
-    drawings) as a magenta line through its visible points, arrow at the last one."""
-    out = [img.copy() for img in images]
+    drawings; on `images` themselves with `copy=False`) as a magenta line through its
+    visible points, arrow at the last one."""
+    out = [img.copy() for img in images] if copy else list(images)
     if len(points) < 2:
         return out
     seen, pixels = visible_pixels(np.asarray(points, float), views, depth_tolerance_m)
