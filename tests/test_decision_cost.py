@@ -17,7 +17,7 @@ from navprobe.core.observation import View
 from navprobe.drawing.marks import labelled_box, labelled_square, numbered_circle, polyline
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.config import FssConfig
-from navprobe.mapping.fss import sample_candidates
+from navprobe.mapping.fss import CandidateSearch, _walk_back, sample_candidates
 from navprobe.mapping.grid import FloorGrid, _traversable
 from navprobe.mapping.occupancy import (
     AGENT,
@@ -376,3 +376,29 @@ def test_a_path_drawn_in_place_is_the_path_drawn_on_copies(panoramas) -> None:
     assert all(x is y for x, y in zip(got, images, strict=True))
     assert all(np.array_equal(x, y) for x, y in zip(got, want, strict=True))
     assert any(not np.array_equal(x, v.rgb) for x, v in zip(got, a.views, strict=True))
+
+
+def test_walk_backs_sharing_their_points_find_what_each_finds_alone(panoramas) -> None:
+    occupancy = OccupancyMap()
+    for pano in panoramas[:3]:
+        occupancy.integrate_views(pano.views, pano.pose)
+    pano, cfg = panoramas[2], FssConfig()
+    search = CandidateSearch(occupancy, pano.views, pano.pose)
+    shared: dict = {}
+    found = 0
+    for anchor in search._anchors:
+        goal = search._planner.snap(anchor.xz, cfg.anchor_snap_m)
+        if goal is None:
+            continue
+        path = search._planner.path_to(np.array([goal[0], pano.pose.xyz[1], goal[1]]))
+        if path is None:
+            continue
+        for part in (path, path[: max(2, len(path) // 2)]):
+            alone = _walk_back(part, pano.views, pano.pose.xyz, anchor.source, cfg)
+            again = _walk_back(part, pano.views, pano.pose.xyz, anchor.source, cfg, shared)
+            assert (alone is None) == (again is None)
+            if alone is not None:
+                found += 1
+                assert (alone.position, alone.path_length, alone.pixels, alone.source) == (
+                    again.position, again.path_length, again.pixels, again.source)  # fmt: skip
+    assert found >= 4 and len(shared) < 2 * len(search._anchors)

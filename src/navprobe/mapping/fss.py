@@ -90,6 +90,7 @@ class CandidateSearch:
                                                   extra_traversable)  # fmt: skip
         self._anchors = _anchors(self._grid, trav, occupancy, self.cfg)
         self._found: dict[int, Candidate | None] = {}  # anchor index -> its walked-back point
+        self._seen: dict[bytes, tuple] = {}  # walk-back points (bytes) -> their visibility
 
     def candidates(self, visited_nodes: Mapping[str, Sequence[float]] | None = None,
                    ) -> list[Candidate]:  # fmt: skip
@@ -119,7 +120,7 @@ class CandidateSearch:
             path = None if goal is None else planner.path_to(np.array([goal[0], agent[1], goal[1]]))
             found = None
             if path is not None:
-                found = _walk_back(path, self._views, agent, anchor.source, self.cfg)
+                found = _walk_back(path, self._views, agent, anchor.source, self.cfg, self._seen)
             self._found[k] = found
         return self._found[k]
 
@@ -197,13 +198,22 @@ def _suppress(points: np.ndarray, cfg: FssConfig, limit: int) -> list[np.ndarray
 
 # -- candidates -----------------------------------------------------------------------------
 def _walk_back(path: np.ndarray, views: Sequence[View], agent: np.ndarray, source: Source,
-               cfg: FssConfig) -> Candidate | None:  # fmt: skip
-    """The farthest acceptable point along `path`, unlabelled."""
+               cfg: FssConfig, seen_before: dict[bytes, tuple] | None = None,
+               ) -> Candidate | None:  # fmt: skip
+    """The farthest acceptable point along `path`, unlabelled. `seen_before` keeps the
+    visibility of the points tested (by their bytes): paths to anchors in one direction
+    share their first metres, so their walk-back points are often the same."""
     cum = _arc_lengths(path)
     s = np.arange(min(cum[-1], cfg.max_walk_m), -1e-9, -cfg.walk_step_m)
     points = np.column_stack([np.interp(s, cum, path[:, i]) for i in range(3)])
     d = np.linalg.norm((points - agent)[:, [0, 2]], axis=1)
-    seen, pixels = visible_pixels(points, views, cfg.depth_tolerance_m)
+    key = points.tobytes()
+    if seen_before is not None and key in seen_before:
+        seen, pixels = seen_before[key]
+    else:
+        seen, pixels = visible_pixels(points, views, cfg.depth_tolerance_m)
+        if seen_before is not None:
+            seen_before[key] = (seen, pixels)
     ok = np.flatnonzero((d >= cfg.distance_m[0]) & (d <= cfg.distance_m[1]) & seen.any(axis=0))
     if ok.size == 0:
         return None
