@@ -137,6 +137,10 @@ def test_backprojection_through_cached_rays_is_that_of_each_pixel(panoramas) -> 
             for _ in range(2):  # the second call reuses the rays
                 got = backproject(view.depth, view.intrinsics, view.cam_to_world, stride)
                 assert np.array_equal(got, want)
+            work: dict = {}
+            for other in (*panoramas[1].views, view):  # buffers reused, the last view's
+                got = backproject(other.depth, other.intrinsics, other.cam_to_world, stride, work)
+            assert np.array_equal(got, want) and got is work["out"]
 
 
 def test_projection_through_the_cached_inverse_is_the_plain_one(panoramas) -> None:

@@ -98,17 +98,34 @@ def _inverse(data: bytes, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def backproject(depth: np.ndarray, intrinsics: np.ndarray, cam_to_world: np.ndarray,
-                stride: int = 1) -> np.ndarray:  # fmt: skip
+                stride: int = 1, work: dict | None = None) -> np.ndarray:  # fmt: skip
     """World points (H', W', 3) of every `stride`-th pixel centre of a z-depth image (the
     numbers of `backproject_pixels` of those pixels; their rays are computed once per
-    image size and intrinsics)."""
+    image size and intrinsics).
+
+    With `work` (a dict the caller keeps), the points are written into buffers kept
+    there and reused by the next call with it (the result is overwritten then): fresh
+    arrays of this size cost more than the arithmetic here, as the memory of each is
+    faulted in anew."""
     h, w = depth.shape
-    z = depth[::stride, ::stride].astype(float)
     k = intrinsics
     xr, yr = _pixel_rays(h, w, stride, float(k[0, 0]), float(k[1, 1]), float(k[0, 2]),
                          float(k[1, 2]))  # fmt: skip
-    pc = np.stack([xr * z, yr * z, -z], axis=-1)
-    return pc @ cam_to_world[:3, :3].T + cam_to_world[:3, 3]
+    shape = (*xr.shape, 3)
+    if work is None:
+        pc, out = np.empty(shape), None
+    else:
+        if work.get("shape") != shape:
+            work.update(shape=shape, pc=np.empty(shape), out=np.empty(shape))
+        pc, out = work["pc"], work["out"]
+    z = pc[..., 2]
+    np.copyto(z, depth[::stride, ::stride])  # as depth.astype(float)
+    np.multiply(xr, z, out=pc[..., 0])
+    np.multiply(yr, z, out=pc[..., 1])
+    np.negative(z, out=z)
+    out = np.matmul(pc, cam_to_world[:3, :3].T, out=out)
+    out += cam_to_world[:3, 3]
+    return out
 
 
 @functools.lru_cache(maxsize=8)

@@ -52,6 +52,7 @@ class OccupancyMap:
         self.poses: list[Pose] = []  # every distinct pose integrated, in order
         self._current = 0
         self._memo = _LayerMemo()
+        self._work: dict = {}  # the back-projection's buffers, reused view after view
 
     # -- levels ----------------------------------------------------------------------------
     def find_level(self, y: float) -> int | None:
@@ -106,10 +107,8 @@ class OccupancyMap:
         cfg, base = self.config, agent_pose.xyz
         seen = []  # per view: camera (x, z), free rays' ends, obstacles, bin, reach per bin
         for view in views:
-            cam, (targets, obstacles, bin_rad) = (
-                view.position[[0, 2]],
-                _observations(view, base[1], cfg),
-            )
+            cam = view.position[[0, 2]]
+            targets, obstacles, bin_rad = _observations(view, base[1], cfg, self._work)
             reach = reach_per_bin(cam, targets, bin_rad) if len(targets) else None
             seen.append((cam, targets, obstacles, bin_rad, reach))
         sweeps: list[RaySweep] = []
@@ -219,13 +218,14 @@ class _LayerMemo:
         return value
 
 
-def _observations(view: View, floor_y: float,
-                  cfg: MapConfig) -> tuple[np.ndarray, np.ndarray, float]:  # fmt: skip
+def _observations(view: View, floor_y: float, cfg: MapConfig,
+                  work: dict | None = None) -> tuple[np.ndarray, np.ndarray, float]:  # fmt: skip
     """World (x, z) of the free rays' ends (N, 2) and of the obstacles (M, 2) seen in a
     view, and the azimuth bin (radians) of its depth sampling: the angle between
-    sampled columns at the image centre, where they are sparsest."""
+    sampled columns at the image centre, where they are sparsest. `work`: the
+    back-projection's buffers (see `backproject`)."""
     stride = max(1, view.size[0] // cfg.depth_columns)
-    pts = backproject(view.depth, view.intrinsics, view.cam_to_world, stride).reshape(-1, 3)
+    pts = backproject(view.depth, view.intrinsics, view.cam_to_world, stride, work).reshape(-1, 3)
     depth = view.depth[::stride, ::stride].ravel()
     height = pts[:, 1] - floor_y
     in_range = (depth > cfg.obstacle_depth_m[0]) & (depth < cfg.obstacle_depth_m[1])
