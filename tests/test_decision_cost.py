@@ -406,3 +406,15 @@ def test_walk_backs_sharing_their_points_find_what_each_finds_alone(panoramas) -
                 assert (alone.position, alone.path_length, alone.pixels, alone.source) == (
                     again.position, again.path_length, again.pixels, again.source)  # fmt: skip
     assert found >= 4 and len(shared) < 2 * len(search._anchors)
+
+
+def test_views_shared_without_a_copy_are_the_drawing_read_only(panoramas) -> None:
+    a, b = panoramas[1], panoramas[0]
+    visited, boxes = {"n0": b.pose.position}, {1: [("L2", (30, 40, 90, 100))]}
+    shared = draw_views(a.views, [], visited, boxes, copy=False)
+    want = reference_draw_views(a.views, [], visited, boxes)
+    assert all(np.array_equal(x, y) and not x.flags.writeable
+               for x, y in zip(shared, want, strict=True))  # fmt: skip
+    again = draw_views(a.views, [], visited, boxes)  # a copy of the same drawing
+    assert all(np.array_equal(x, y) and x.flags.writeable
+               for x, y in zip(again, want, strict=True))  # fmt: skip

@@ -107,7 +107,8 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
     ctx = SkillContext(
         goal=mem.goal, kind=mem.kind, decision=decision, node_id=place.node_id, pose=node.pose,
         floor=node.floor, task_state=mem.task_state, assessment=assessment,
-        conclusions=list(conclusions), views=draw_views(place.views, [], visited, boxes),
+        conclusions=list(conclusions), views=draw_views(place.views, [], visited, boxes,
+                                                        copy=False),
         current=place_views(mem.graph, place, visited),
         inspected=shown.twin.refs() if shown else [],
         bev=shown.image if shown else None, bev_twin=shown.twin if shown else None,

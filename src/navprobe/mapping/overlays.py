@@ -106,12 +106,16 @@ def draw_views(
     views: Sequence[View], candidates: Sequence[Candidate],
     visited_nodes: Mapping[str, Sequence[float]] | None = None,
     landmark_boxes: Mapping[int, Sequence[tuple[str, Box]]] | None = None,
-    depth_tolerance_m: float = FssConfig.depth_tolerance_m,
+    depth_tolerance_m: float = FssConfig.depth_tolerance_m, copy: bool = True,
 ) -> list[np.ndarray]:  # fmt: skip
     """Copies of the views' RGB images with landmark boxes (by view index: (label, pixel
     box x0, y0, x1, y1)), visited nodes (id -> world x, y, z of their base, drawn where
-    that point passes the candidates' visibility test) and candidate labels."""
+    that point passes the candidates' visibility test) and candidate labels. Without
+    candidates and with `copy=False`, the pictures are read-only and shared with later
+    calls drawing the same marks (no copy of four full-size images)."""
     marked = _marked_views(views, visited_nodes or {}, landmark_boxes or {}, depth_tolerance_m)
+    if not candidates and not copy:
+        return list(marked)
     images = [img.copy() for img in marked]
     for c in candidates:
         for k, uv in c.pixels.items():
