@@ -3,6 +3,23 @@
 from __future__ import annotations
 
 import subprocess
+import sys
+from pathlib import Path
+
+NAVPROBE = Path(sys.executable).with_name("navprobe")
+
+
+def navprobe(*args: str) -> subprocess.CompletedProcess:
+    """The `navprobe` command of this environment, run to completion (5 min at most)."""
+    return subprocess.run([str(NAVPROBE), *args], capture_output=True, text=True, timeout=300)
+
+
+def written_episodes(out: Path, kind: str, seed: int) -> str:
+    """`sim episodes` of one episode of `kind` into `out`; its episode file."""
+    res = navprobe("sim", "episodes", "--kind", kind, "--count", "1", "--seed", str(seed),
+                   "--out", str(out))  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return str(out / "val" / "val.json.gz")
 
 
 def one_line_error(res: subprocess.CompletedProcess, code: int, *words: str) -> str:

@@ -10,15 +10,13 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from cli_checks import one_line_error
+from cli_checks import NAVPROBE, navprobe, one_line_error, written_episodes
 
-NAVPROBE = Path(sys.executable).with_name("navprobe")
 TINY = [
     "--runs",
     "1",
@@ -33,10 +31,6 @@ TINY = [
 LOCK = ".navprobe.lock"
 
 
-def navprobe(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(NAVPROBE), *args], capture_output=True, text=True, timeout=300)
-
-
 def tiny_eval(out: Path, *args: str, count: int = 1) -> subprocess.CompletedProcess:
     return navprobe("eval", "--dataset", f"builtin:vln:{count}", *TINY, "--out", str(out), *args)
 
@@ -48,11 +42,7 @@ def files(folder: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory) -> str:
-    out = tmp_path_factory.mktemp("eps")
-    res = navprobe("sim", "episodes", "--kind", "objectnav", "--count", "1", "--seed", "4",
-                   "--out", str(out))  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    return str(out / "val" / "val.json.gz")
+    return written_episodes(tmp_path_factory.mktemp("eps"), "objectnav", 4)
 
 
 @pytest.mark.parametrize("mine", ["mine\n", '{"a": 1}\n'], ids=["text", "json-not-a-row"])

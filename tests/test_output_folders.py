@@ -7,15 +7,13 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from cli_checks import one_line_error
+from cli_checks import NAVPROBE, navprobe, one_line_error, written_episodes
 
-NAVPROBE = Path(sys.executable).with_name("navprobe")
 SMALL_EVAL = ["--dataset", "builtin:vln:4", "--runs", "1", "--max-decisions", "3",
               "--resolution", "320x180"]  # fmt: skip
 SHORT = [
@@ -24,17 +22,9 @@ SHORT = [
 ]  # what these tests check needs a few decisions, not a whole episode
 
 
-def navprobe(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(NAVPROBE), *args], capture_output=True, text=True, timeout=300)
-
-
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory) -> str:
-    out = tmp_path_factory.mktemp("eps")
-    res = navprobe("sim", "episodes", "--kind", "objectnav", "--count", "1", "--seed", "4",
-                   "--out", str(out))  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    return str(out / "val" / "val.json.gz")
+    return written_episodes(tmp_path_factory.mktemp("eps"), "objectnav", 4)
 
 
 def _lock_held(folder: Path) -> bool:
