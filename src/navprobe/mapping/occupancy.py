@@ -111,12 +111,14 @@ class OccupancyMap:
             targets, obstacles, bin_rad = _observations(view, base[1], cfg, self._work)
             reach = reach_per_bin(cam, targets, bin_rad) if len(targets) else None
             seen.append((cam, targets, obstacles, bin_rad, reach))
+        if not seen:
+            return
+        self._current = self.level_for(base[1])
+        grid = self.grid
+        if not self.poses or self.poses[-1] != agent_pose:
+            self.poses.append(agent_pose)
         sweeps: list[RaySweep] = []
         for cam, targets, obstacles, bin_rad, reach in seen:
-            self._current = self.level_for(base[1])
-            grid = self.grid
-            if not self.poses or self.poses[-1] != agent_pose:
-                self.poses.append(agent_pose)
             parts = [targets, obstacles, cam[None], base[None, [0, 2]]]
             grid.cover(_lowest(parts) - cfg.margin_m, _highest(parts) + cfg.margin_m)
             if reach is not None:
