@@ -68,13 +68,14 @@ class FloorGrid:
             old_hi = old_lo + np.asarray(self.shape)
             lo, hi = np.minimum(lo, old_lo), np.maximum(hi, old_hi)
             pad = [(int(a), int(b)) for a, b in zip(old_lo - lo, hi - old_hi, strict=True)]
-            self.free, self.obstacle = np.pad(self.free, pad), np.pad(self.obstacle, pad)
+            if any(pad[0] + pad[1]):  # the layers kept when they already hold the box
+                self.free, self.obstacle = np.pad(self.free, pad), np.pad(self.obstacle, pad)
         self.origin = (int(lo[0]), int(lo[1]))
 
     def paint(self, layer: np.ndarray, cells: np.ndarray) -> None:
         """Set `layer` at the cells (N, 2) that lie within the layers."""
         c = np.asarray(cells).reshape(-1, 2)
-        c = c[self.inside(c)]
+        c = np.compress(self.inside(c), c, axis=0)  # c[inside], faster on 2-D arrays
         layer[c[:, 0], c[:, 1]] = True
 
     def paint_mask(self, layer: np.ndarray, mask: np.ndarray, corner: tuple[int, int]) -> None:

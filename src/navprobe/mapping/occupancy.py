@@ -34,7 +34,7 @@ from navprobe.drawing.marks import polyline
 from navprobe.mapping.config import MapConfig
 from navprobe.mapping.frontiers import Frontier, find_frontiers
 from navprobe.mapping.grid import FloorGrid
-from navprobe.mapping.rays import RaySweep, reach_per_bin
+from navprobe.mapping.rays import NEAR, RaySweep, reach_per_bin
 
 UNEXPLORED, FREE, OBSTACLE = (128, 128, 128), (235, 235, 228), (45, 45, 50)
 FRONTIER, AGENT = (0, 170, 210), (220, 30, 30)
@@ -124,8 +124,8 @@ class OccupancyMap:
             if reach is not None:
                 sweep = _sweep_for(sweeps, seen, cam, bin_rad, cfg.cell_m)
                 grid.paint_mask(grid.free, *sweep.swept(reach))
-            grid.paint(grid.free, grid.disk(base[[0, 2]], cfg.footprint_m))
             grid.paint(grid.obstacle, grid.cells(obstacles))
+        grid.paint(grid.free, grid.disk(base[[0, 2]], cfg.footprint_m))
 
     def traversable(self, radius_m: float, at: np.ndarray | None = None,
                     extra: np.ndarray | None = None,
@@ -236,10 +236,16 @@ def _observations(view: View, floor_y: float, cfg: MapConfig,
     below = height <= -cfg.floor_band_m
     ends = (np.abs(height) < cfg.floor_band_m) | ((depth >= view.max_depth) & ~below)
     cam = view.position
-    holes = _floor_crossings(pts[in_range & below], cam, floor_y)
-    targets = _cut(pts[ends & ~obstacle][:, [0, 2]], cam[[0, 2]], cfg.free_range_m)
-    obstacles = np.vstack([pts[obstacle][:, [0, 2]], holes])
+    holes = _floor_crossings(_rows(pts, in_range & below), cam, floor_y)
+    targets = _cut(_rows(pts, ends & ~obstacle)[:, ::2], cam[[0, 2]], cfg.free_range_m)
+    obstacles = np.vstack([_rows(pts, obstacle)[:, ::2], holes])
     return targets, obstacles, stride / float(view.intrinsics[0, 0])
+
+
+def _rows(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The rows of `a` (N, K) where `mask` (N,) is True: `a[mask]`, by `np.compress` (the
+    same copy, several times faster on 2-D arrays)."""
+    return np.compress(mask, a, axis=0)
 
 
 def _lowest(parts: list[np.ndarray]) -> np.ndarray:
@@ -270,11 +276,19 @@ def _floor_crossings(pts: np.ndarray, cam: np.ndarray, floor_y: float) -> np.nda
     """Where the rays from `cam` to points below the floor cross the floor's height: the
     (x, z) of the missing floor they were seen through."""
     t = (cam[1] - floor_y) / (cam[1] - pts[:, 1])
-    return cam[[0, 2]] + t[:, None] * (pts[:, [0, 2]] - cam[[0, 2]])
+    return cam[[0, 2]] + t[:, None] * (pts[:, ::2] - cam[[0, 2]])
 
 
 def _cut(xz: np.ndarray, origin: np.ndarray, max_m: float) -> np.ndarray:
-    """Points (N, 2) moved towards `origin` so that none is farther than `max_m`."""
+    """Points (N, 2) moved towards `origin` so that none is farther than `max_m`: origin +
+    d * min(1, max_m / max(np.hypot(d), 1e-9)) for d = xz - origin. The factor is 1 where
+    the squared length is clearly below max_m**2 (`NEAR`); elsewhere it is computed."""
     d = xz - origin
-    r = np.hypot(d[:, 0], d[:, 1])
-    return origin + d * np.minimum(1.0, max_m / np.maximum(r, 1e-9))[:, None]
+    r2 = d[:, 0] * d[:, 0]
+    r2 += d[:, 1] * d[:, 1]
+    far = np.flatnonzero(~(r2 < (max_m * (1.0 - NEAR)) ** 2))
+    if len(far):
+        r = np.hypot(d[far, 0], d[far, 1])
+        d[far] *= np.minimum(1.0, max_m / np.maximum(r, 1e-9))[:, None]
+    d += origin
+    return d

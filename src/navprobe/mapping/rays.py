@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+NEAR = 1e-9  # relative margin, far above the few ulp between x*x + z*z and hypot(x, z)**2
+
 
 def swept_cells(origin_xz: np.ndarray, targets_xz: np.ndarray, bin_rad: float,
                 cell_m: float) -> np.ndarray:  # fmt: skip
@@ -33,7 +35,10 @@ def swept_cells(origin_xz: np.ndarray, targets_xz: np.ndarray, bin_rad: float,
     cols, rows = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]))
     c = np.stack([cols.ravel(), rows.ravel()], axis=1)
     dc = (c + 0.5) * cell_m - origin_xz
-    swept = np.hypot(dc[:, 0], dc[:, 1]) <= reach[_bin(dc, bin_rad, n_bins)] + cell_m / 2
+    swept = (
+        np.hypot(dc[:, 0], dc[:, 1])
+        <= reach[_bin(dc[:, 0], dc[:, 1], bin_rad, n_bins)] + cell_m / 2
+    )
     return c[swept][:, ::-1]
 
 
@@ -48,11 +53,11 @@ class RaySweep:
         self.bin_rad, self.cell_m, self.radius_m = bin_rad, cell_m, radius_m
         self.n_bins = math.ceil(2 * math.pi / bin_rad)
         self.lo, hi = _box(self.origin, radius_m, cell_m)  # world (column, row) of cell [0, 0]
-        cols, rows = np.meshgrid(np.arange(self.lo[0], hi[0]), np.arange(self.lo[1], hi[1]))
-        c = np.stack([cols.ravel(), rows.ravel()], axis=1)
-        dc = (c + 0.5) * cell_m - self.origin
-        self._dist = np.hypot(dc[:, 0], dc[:, 1]).reshape(cols.shape)
-        self._bins = _bin(dc, bin_rad, self.n_bins).reshape(cols.shape)
+        # the offsets of the cell centres, a row of x and a column of z broadcast (H, W)
+        dx = ((np.arange(self.lo[0], hi[0]) + 0.5) * cell_m - self.origin[0])[None, :]
+        dz = ((np.arange(self.lo[1], hi[1]) + 0.5) * cell_m - self.origin[1])[:, None]
+        self._dist = np.hypot(dx, dz)
+        self._bins = _bin(dx, dz, bin_rad, self.n_bins)
 
     def fits(self, origin_xz: np.ndarray, bin_rad: float) -> bool:
         """Whether the sweep is around this camera centre, with this azimuth bin."""
@@ -79,8 +84,20 @@ def reach_per_bin(origin_xz: np.ndarray, targets_xz: np.ndarray, bin_rad: float)
 
 
 def _reach(d: np.ndarray, bin_rad: float, n_bins: int) -> np.ndarray:
+    """Per bin, the greatest `np.hypot` of the offsets d (N, 2), 0 where none falls.
+
+    `np.hypot` is slow; the squared lengths (within a few ulp of its square) pick, per
+    bin, the offsets within 1e-9 of the longest, and only those are measured exactly
+    (every offset whose squared length is not a number is measured too)."""
+    dx, dz = d[:, 0], d[:, 1]
+    bins = _bin(dx, dz, bin_rad, n_bins)
+    r2 = dx * dx
+    r2 += dz * dz
+    longest = np.zeros(n_bins)
+    np.maximum.at(longest, bins, r2)
+    keep = ~(r2 < longest[bins] * (1.0 - NEAR))
     reach = np.zeros(n_bins)
-    np.maximum.at(reach, _bin(d, bin_rad, n_bins), np.hypot(d[:, 0], d[:, 1]))
+    np.maximum.at(reach, bins[keep], np.hypot(dx[keep], dz[keep]))
     return reach
 
 
@@ -91,6 +108,10 @@ def _box(origin_xz: np.ndarray, radius: float, cell_m: float) -> tuple[np.ndarra
     return lo, hi
 
 
-def _bin(d: np.ndarray, bin_rad: float, n_bins: int) -> np.ndarray:
-    a = np.arctan2(d[:, 1], d[:, 0]) + math.pi
-    return np.minimum((a / bin_rad).astype(int), n_bins - 1)
+def _bin(dx: np.ndarray, dz: np.ndarray, bin_rad: float, n_bins: int) -> np.ndarray:
+    """Azimuth bin of the offsets (dx, dz), metres (arrays that broadcast together)."""
+    a = np.arctan2(dz, dx)
+    a += math.pi
+    a /= bin_rad
+    bins = a.astype(int)
+    return np.minimum(bins, n_bins - 1, out=bins)
