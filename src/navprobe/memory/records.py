@@ -6,11 +6,13 @@ subsampled by `depth_stride`, as a 16-bit PNG in millimetres (`<id>.depth.png`, 
 for occlusion tests when drawing on the view). Metadata (camera or pose) is one JSON
 line of `records.jsonl`. With `folder=None` (tests, benchmarks) the encoded files stay
 in memory instead. Either way the store keeps exactly one encoded copy of each image
-and never the caller's array beyond the moment it is written: encoding and writing run
-on one background thread (the caller does not wait for it; a read of a record still
-being written waits for that record), and decoded images exist only in an LRU cache of
-`cache_size` entries, so memory stays bounded over long episodes. `flush()` waits for
-every pending write.
+and never the caller's array beyond the moment it is written: the caller's RGB is
+copied (as BGR) into one of at most `SPARE_BUFFERS` kept buffers, and encoding and
+writing run on one background thread (the caller does not wait for it; a read of a
+record still being written waits for that record). Decoded images exist only in an
+LRU cache of `cache_size` entries, so memory stays bounded over long episodes; a
+view's depth enters it as it is written (the PNG is lossless: the same numbers as
+decoded). `flush()` waits for every pending write.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from navprobe.core.observation import MoveFrame, View
 
 INDEX_FILE = "records.jsonl"
 RECORDS = "records"  # the store's folder in an episode folder (the call log is there too)
+SPARE_BUFFERS = 16  # BGR copies kept for reuse (fresh arrays of this size fault in anew)
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +80,7 @@ class RecordStore:
         self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
         self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="records")
         self._pending: dict[str, Future] = {}
+        self._spare: list[np.ndarray] = []  # BGR buffers the writer has finished with
 
     @classmethod
     def open(cls, folder: str | Path, cache_size: int = 16) -> RecordStore:
@@ -99,9 +103,9 @@ class RecordStore:
             "depth_stride": s,
         }
         depth_mm = np.round(view.depth[s // 2 :: s, s // 2 :: s] * 1000.0)
-        self._put(
-            f"{record['id']}.depth.png", ".png", np.clip(depth_mm, 0, 65535).astype(np.uint16)
-        )
+        depth_mm = np.clip(depth_mm, 0, 65535).astype(np.uint16)
+        self._put(f"{record['id']}.depth.png", ".png", depth_mm)
+        self._keep(f"{record['id']}.depth.png", _metres(depth_mm))
         self._save(record, view.rgb)
         return record["id"]
 
@@ -125,7 +129,7 @@ class RecordStore:
         """Metric z-depth float32 metres of an observation, subsampled: element (i, j) is
         pixel row i * stride + stride // 2, column j * stride + stride // 2."""
         self.view_meta(obs_id)
-        return self._load(f"{obs_id}.depth.png", lambda mm: mm.astype(np.float32) / 1000.0)
+        return self._load(f"{obs_id}.depth.png", _metres)
 
     def view(self, obs_id: str) -> View:
         """A stored observation as a `View` again: the decoded RGB at the camera's size
@@ -168,12 +172,19 @@ class RecordStore:
 
     def _save(self, record: dict[str, Any], rgb: np.ndarray) -> None:
         """Encode the RGB, write metadata, index the record."""
-        bgr = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+        bgr = self._bgr(np.ascontiguousarray(rgb))
         self._put(f"{record['id']}.jpg", ".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         if self.folder is not None:
             with (self.folder / INDEX_FILE).open("a") as f:
                 f.write(json.dumps(record) + "\n")
         self._index(record)
+
+    def _bgr(self, rgb: np.ndarray) -> np.ndarray:
+        """A BGR copy of an RGB (H, W, 3) uint8 image, in a spare buffer when one fits."""
+        fits = [i for i, b in enumerate(self._spare) if b.shape == rgb.shape]
+        if not fits:
+            return cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+        return cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR, dst=self._spare.pop(fits[-1]))
 
     def _index(self, record: dict[str, Any]) -> None:
         rid = record["id"]
@@ -208,6 +219,8 @@ class RecordStore:
 
     def _write(self, name: str, ext: str, image: np.ndarray, params: list[int] | None) -> None:
         ok, buf = cv2.imencode(ext, image, params or [])
+        if ext == ".jpg" and len(self._spare) < SPARE_BUFFERS:
+            self._spare.append(image)  # the BGR copy made for this write, free again
         if not ok:
             raise ValueError(f"could not encode {name}")
         if self.folder is None:
@@ -223,8 +236,18 @@ class RecordStore:
         self._wait(name)
         data = self._blobs[name] if self.folder is None else (self.folder / name).read_bytes()
         image = convert(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED))
+        self._keep(name, image)
+        return image
+
+    def _keep(self, name: str, image: np.ndarray) -> None:
+        """Put a decoded `image` (made read-only) in the LRU cache as the newest entry."""
         image.flags.writeable = False
         self._cache[name] = image
+        self._cache.move_to_end(name)
         if len(self._cache) > self.cache_size:
             self._cache.popitem(last=False)
-        return image
+
+
+def _metres(depth_mm: np.ndarray) -> np.ndarray:
+    """Metric float32 depth of stored uint16 millimetres."""
+    return depth_mm.astype(np.float32) / 1000.0
