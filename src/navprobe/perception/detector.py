@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from navprobe.core.observation import Detection, View
-from navprobe.perception.projection import box_mask, near_pixels, pixels_position, region_position
+from navprobe.perception.projection import FAR_SHARE, box_mask, pixels_position, region_position
 
 
 class Detector(Protocol):
@@ -52,11 +52,11 @@ class SensorDetector:
         rng = np.random.default_rng(
             [self.seed, self._calls, zlib.crc32(view.rgb[::64, ::64].tobytes())]
         )
-        out, near = [], near_pixels(view)
+        out = []
         wanted = [(i, n) for i, n in sorted(view.segment_names.items()) if n in self.categories]
         pixels = instance_pixels(view.segmentation, [i for i, _ in wanted])
         for iid, name in wanted:
-            det = self._detect_one(view, view_index, pixels[iid], name, rng, near)
+            det = self._detect_one(view, view_index, pixels[iid], name, rng)
             if det is not None:
                 out.append(det)
         if rng.uniform() < self.fp_rate:
@@ -64,14 +64,14 @@ class SensorDetector:
         return [d for d in out if d.score >= self.threshold]
 
     def _detect_one(self, view: View, k: int, pixels: tuple[np.ndarray, np.ndarray], name: str,
-                    rng, near: np.ndarray) -> Detection | None:  # fmt: skip
+                    rng) -> Detection | None:  # fmt: skip
         """The detection of an instance whose `pixels` are (rows, columns) in row-major
-        order; `near` is the view's `near_pixels`."""
+        order."""
         vs, us = pixels
         area = len(vs) / view.segmentation.size
         if area < self.min_area or rng.uniform() < self.miss_rate:
             return None
-        seen = near[vs, us]
+        seen = view.depth[vs, us] < view.max_depth * FAR_SHARE  # near_pixels, at these only
         position = pixels_position(view, vs[seen], us[seen])
         if position is None:
             return None
