@@ -25,6 +25,7 @@ import argparse
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -84,25 +85,31 @@ OUTSIDE_AGENT_S = ("scripted reasoner", "trace")
 
 
 class Timers:
-    """Exclusive wall time per part, summed per decision (a decision ends at its trace line)."""
+    """Exclusive wall time per part, summed per decision (a decision ends at its trace
+    line) over both of the agent's threads: the map update and the FSS search run on
+    its worker thread while the main thread goes on, so the parts add up to the work
+    done, which may exceed agent_s (the decision's wall time less world and model)."""
 
     def __init__(self) -> None:
         self.now: dict[str, float] = {}
         self.decisions: list[dict[str, float]] = []
-        self._stack: list[float] = []  # time spent in nested parts, per open frame
+        self._local = threading.local()  # per thread: time in nested parts, per open frame
+        self._lock = threading.Lock()
 
     def wrap(self, part: str, fn: Callable) -> Callable:
         def timed(*args, **kwargs):
-            self._stack.append(0.0)
+            stack = self._local.__dict__.setdefault("stack", [])
+            stack.append(0.0)
             t0 = time.perf_counter()
             try:
                 return fn(*args, **kwargs)
             finally:
                 elapsed = time.perf_counter() - t0
-                inner = self._stack.pop()
-                self.now[part] = self.now.get(part, 0.0) + elapsed - inner
-                if self._stack:
-                    self._stack[-1] += elapsed
+                inner = stack.pop()
+                with self._lock:
+                    self.now[part] = self.now.get(part, 0.0) + elapsed - inner
+                if stack:
+                    stack[-1] += elapsed
 
         timed.__wrapped__ = fn
         return timed
@@ -229,9 +236,16 @@ def report(steps: list[dict], parts: list[dict[str, float]], pano: list[float]) 
         if part not in OUTSIDE_AGENT_S:
             timed_agent.append(xs)
         print(f"  {part:26s} {statistics.median(xs):10.1f} {statistics.mean(xs):9.1f}")
-    rest = [a - sum(col) for a, col in zip(agent, zip(*timed_agent, strict=True), strict=True)]
-    print(f"  {'rest of agent_s':26s} {statistics.median(rest):10.1f} {statistics.mean(rest):9.1f}")
-    print(f"\nratio agent_s / panorama (medians): {statistics.median(agent) / p:.2f}")
+    work = [sum(col) for col in zip(*timed_agent, strict=True)]
+    rest = [a - w for a, w in zip(agent, work, strict=True)]
+    print(f"  {'rest of agent_s':26s} {statistics.median(rest):10.1f} {statistics.mean(rest):9.1f}"
+          "  (agent_s - parts: below 0 where the parts overlapped)")  # fmt: skip
+    print(f"  {'parts in all (work)':26s} {statistics.median(work):10.1f} "
+          f"{statistics.mean(work):9.1f}")  # fmt: skip
+    print(
+        f"\nratio agent_s / panorama (medians): {statistics.median(agent) / p:.2f}; "
+        f"work (timed parts, both threads) / panorama: {statistics.median(work) / p:.2f}"
+    )
 
 
 if __name__ == "__main__":
