@@ -16,7 +16,11 @@ named on stderr and not timed).
 Breakdown (median and mean ms per decision, exclusive: a part's time excludes the parts
 it calls): the agent's functions below are wrapped with timers for the run. The
 scripted reasoner's calls (with the agent's reply checks they run) are its "model"
-time, outside agent_s; "rest" is agent_s minus the timed agent parts.
+time, outside agent_s; "rest" is agent_s minus the timed agent parts. The map update and
+the FSS search run on the agent's worker thread beside the main thread: the parts are
+timed on both, and "work" (their sum) is what the agent computes per decision, against
+agent_s, the wall time it takes. The compaction of an episode's records after its last
+decision (outside agent_s) is reported on its own, per decision.
 """
 
 from __future__ import annotations
@@ -193,6 +197,23 @@ def play(kind: str, count: int, seed: int, out: Path,
     return steps
 
 
+def time_keeping(seconds: list[float]) -> None:
+    """Append the wall time of each episode's record compaction after its last decision
+    (`runner._keep`: outside every decision, so not in agent_s) to `seconds`."""
+    import navprobe.agent.runner as runner
+
+    keep = runner._keep
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return keep(*args, **kwargs)
+        finally:
+            seconds.append(time.perf_counter() - t0)
+
+    runner._keep = timed
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vln", type=int, default=3)
@@ -202,8 +223,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="navprobe-cost-"))
-    timers = Timers()
+    timers, kept = Timers(), []
     install(timers)
+    time_keeping(kept)
     pano = panorama_ms(args.panoramas, args.seed)
     more = lambda: pano.extend(panorama_ms(args.panoramas, args.seed))  # noqa: E731
     steps = [
@@ -213,6 +235,8 @@ def main() -> None:
     if len(timers.decisions) != len(steps):
         raise SystemExit(f"{len(timers.decisions)} timed decisions for {len(steps)} step records")
     report(steps, timers.decisions, pano)
+    print(f"after the episodes, keeping compact records: {1000 * sum(kept) / len(steps):.1f} ms "
+          f"per decision (mean; once per episode, outside agent_s)")  # fmt: skip
 
 
 def report(steps: list[dict], parts: list[dict[str, float]], pano: list[float]) -> None:
