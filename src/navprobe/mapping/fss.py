@@ -89,7 +89,7 @@ class CandidateSearch:
         self._grid, trav, self._planner = _search(occupancy, self._agent, self.cfg,
                                                   extra_traversable)  # fmt: skip
         self._anchors = _anchors(self._grid, trav, occupancy, self.cfg)
-        self._found: dict[int, Candidate | None] = {}  # anchor index -> its walked-back point
+        self._found: list[Candidate | None] | None = None  # each anchor's walked-back point
         self._seen: dict[bytes, tuple] = {}  # walk-back points (bytes) -> their visibility
 
     def candidates(self, visited_nodes: Mapping[str, Sequence[float]] | None = None,
@@ -103,8 +103,7 @@ class CandidateSearch:
             if occupancy.find_level(p[1]) == level
         ]
         chosen: list[Candidate] = []
-        for k in range(len(self._anchors)):
-            found = self._walked(k)
+        for found in self._walked():
             if found is None or _crowded(found, chosen, visited, self._grid, cfg):
                 continue
             chosen.append(found)
@@ -112,17 +111,28 @@ class CandidateSearch:
                 break
         return _labelled(chosen)
 
-    def _walked(self, k: int) -> Candidate | None:
-        """Anchor `k`'s candidate (unlabelled), or None when no acceptable point leads there."""
-        if k not in self._found:
-            anchor, planner, agent = self._anchors[k], self._planner, self._agent
-            goal = planner.snap(anchor.xz, self.cfg.anchor_snap_m)
-            path = None if goal is None else planner.path_to(np.array([goal[0], agent[1], goal[1]]))
-            found = None
-            if path is not None:
-                found = _walk_back(path, self._views, agent, anchor.source, self.cfg, self._seen)
-            self._found[k] = found
-        return self._found[k]
+    def _walked(self) -> list[Candidate | None]:
+        """Each anchor's candidate (unlabelled), or None when no acceptable point leads
+        there. The walk-back points of all anchors are tested for visibility at once
+        (one `project` per view, not one per view and anchor)."""
+        if self._found is None:
+            paths = [self._path(anchor.xz) for anchor in self._anchors]
+            walks = [_walk_points(p, self.cfg)[1] for p in paths if p is not None]
+            self._seen.update(_visible_each(walks, self._views, self.cfg.depth_tolerance_m))
+            self._found = [
+                None if p is None
+                else _walk_back(p, self._views, self._agent, a.source, self.cfg, self._seen)
+                for p, a in zip(paths, self._anchors, strict=True)
+            ]  # fmt: skip
+        return self._found
+
+    def _path(self, xz: np.ndarray) -> np.ndarray | None:
+        """The planned path (K, 3) to the reachable cell nearest a world point (x, z)
+        (within `anchor_snap_m`), or None."""
+        goal = self._planner.snap(xz, self.cfg.anchor_snap_m)
+        if goal is None:
+            return None
+        return self._planner.path_to(np.array([goal[0], self._agent[1], goal[1]]))
 
 
 def sample_stop_candidates(
@@ -203,9 +213,7 @@ def _walk_back(path: np.ndarray, views: Sequence[View], agent: np.ndarray, sourc
     """The farthest acceptable point along `path`, unlabelled. `seen_before` keeps the
     visibility of the points tested (by their bytes): paths to anchors in one direction
     share their first metres, so their walk-back points are often the same."""
-    cum = _arc_lengths(path)
-    s = np.arange(min(cum[-1], cfg.max_walk_m), -1e-9, -cfg.walk_step_m)
-    points = np.column_stack([np.interp(s, cum, path[:, i]) for i in range(3)])
+    s, points = _walk_points(path, cfg)
     d = np.linalg.norm((points - agent)[:, [0, 2]], axis=1)
     key = points.tobytes()
     if seen_before is not None and key in seen_before:
@@ -219,6 +227,32 @@ def _walk_back(path: np.ndarray, views: Sequence[View], agent: np.ndarray, sourc
         return None
     k = ok[0]
     return _candidate(points[k], source, float(s[k]), seen[:, k], pixels[:, k])
+
+
+def _walk_points(path: np.ndarray, cfg: FssConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Distances s (K,) along a path (K', 3), from min(its length, `max_walk_m`) down to
+    0 in `walk_step_m` steps, and the path's world points (K, 3) there."""
+    cum = _arc_lengths(path)
+    s = np.arange(min(cum[-1], cfg.max_walk_m), -1e-9, -cfg.walk_step_m)
+    return s, np.column_stack([np.interp(s, cum, path[:, i]) for i in range(3)])
+
+
+def _visible_each(point_sets: list[np.ndarray], views: Sequence[View],
+                  tolerance_m: float) -> dict[bytes, tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+    """`visible_pixels` of each set of world points (K, 3), by its bytes, from one call on
+    them all: a point's projection does not depend on the other points of a call of two
+    points or more (the BLAS product's rows; a single point takes another routine, so a
+    set of one is tested alone)."""
+    sets = {p.tobytes(): p for p in point_sets}
+    out = {key: visible_pixels(p, views, tolerance_m) for key, p in sets.items() if len(p) == 1}
+    batch = {key: p for key, p in sets.items() if len(p) > 1}
+    if batch:
+        seen, pixels = visible_pixels(np.concatenate(list(batch.values())), views, tolerance_m)
+        end = 0
+        for key, p in batch.items():
+            end += len(p)
+            out[key] = (seen[:, end - len(p) : end], pixels[:, end - len(p) : end])
+    return out
 
 
 def _crowded(c: Candidate, chosen: list[Candidate], visited: list[np.ndarray],

@@ -1,0 +1,85 @@
+"""Frontier-Skeleton Sampling's shortcuts (issue 24 item 4) give the results of the plain
+computations they replace, on maps of built-in episodes. Exact equality throughout (no
+tolerance): the scripted results must not move."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from navprobe.core.camera import CameraConfig
+from navprobe.envs.builtin import BuiltinEnv
+from navprobe.mapping.fss import CandidateSearch, _visible_each, _walk_back
+from navprobe.mapping.occupancy import OccupancyMap
+from navprobe.mapping.visibility import visible_pixels
+from navprobe.perception.panorama import capture_panorama
+from navprobe.sim.episodes import iter_episodes
+
+
+@pytest.fixture(scope="module")
+def places():
+    """(map, panorama, earlier poses) at the first three places of a VLN episode and two
+    of an ObjectNav one (320x180 views), each map holding its episode's panoramas so far."""
+    env = BuiltinEnv(camera=CameraConfig(width=320, height=180))
+    out = []
+    try:
+        for kind in ("vln", "objectnav"):
+            episode = next(iter_episodes(kind, 1, 11))
+            env.reset(episode)
+            panoramas = [capture_panorama(env)]
+            for goal in episode.reference_path[1:3] if episode.reference_path else []:
+                env.move_to(tuple(goal), 40)
+                panoramas.append(capture_panorama(env))
+            if kind == "objectnav":
+                env.turn(45)
+                panoramas.append(capture_panorama(env))
+            occupancy = OccupancyMap()
+            for k, pano in enumerate(panoramas):
+                occupancy.integrate_views(pano.views, pano.pose)
+                out.append((_copy(occupancy), pano, [p.pose.position for p in panoramas[:k]]))
+    finally:
+        env.close()
+    return out
+
+
+def _copy(occupancy: OccupancyMap) -> OccupancyMap:
+    return pickle.loads(pickle.dumps(occupancy))
+
+
+def test_candidates_are_those_of_each_anchor_walked_alone(places) -> None:
+    checked = 0
+    for occupancy, pano, _ in places:
+        search = CandidateSearch(occupancy, pano.views, pano.pose)
+        agent, cfg = pano.pose.xyz, search.cfg
+        for anchor, got in zip(search._anchors, search._walked(), strict=True):
+            goal = search._planner.snap(anchor.xz, cfg.anchor_snap_m)
+            path = (
+                None
+                if goal is None
+                else search._planner.path_to(np.array([goal[0], agent[1], goal[1]]))
+            )
+            want = None if path is None else _walk_back(path, pano.views, agent, anchor.source, cfg)
+            assert (got is None) == (want is None)
+            if got is not None:
+                checked += 1
+                assert (got.position, got.path_length, got.pixels, got.source) == (
+                    want.position, want.path_length, want.pixels, want.source)  # fmt: skip
+    assert checked >= 40
+
+
+def test_point_sets_seen_at_once_are_each_seen_alone(places) -> None:
+    pano = places[2][1]
+    rng = np.random.default_rng(3)
+    sets = [
+        pano.pose.xyz + rng.uniform(-4, 4, (n, 3)) * [1, 0.1, 1] for n in rng.integers(1, 50, 40)
+    ]
+    sets += [sets[5], *(p[:1] for p in sets[:20])]  # a repeated set, sets of one point
+    got = _visible_each(sets, pano.views, 0.1)
+    assert len(got) == len(sets) - 1
+    for p in sets:
+        seen, pixels = visible_pixels(p, pano.views, 0.1)
+        assert np.array_equal(got[p.tobytes()][0], seen) and np.array_equal(
+            got[p.tobytes()][1], pixels
+        )
