@@ -11,8 +11,11 @@ import pytest
 
 from navprobe.core.camera import CameraConfig
 from navprobe.envs.builtin import BuiltinEnv
+from navprobe.mapping.config import FssConfig
 from navprobe.mapping.fss import CandidateSearch, _visible_each, _walk_back
 from navprobe.mapping.occupancy import OccupancyMap
+from navprobe.mapping.planner import Planner
+from navprobe.mapping.skeleton import skeleton_points
 from navprobe.mapping.visibility import visible_pixels
 from navprobe.perception.panorama import capture_panorama
 from navprobe.sim.episodes import iter_episodes
@@ -83,3 +86,14 @@ def test_point_sets_seen_at_once_are_each_seen_alone(places) -> None:
         assert np.array_equal(got[p.tobytes()][0], seen) and np.array_equal(
             got[p.tobytes()][1], pixels
         )
+
+
+def test_the_skeleton_from_the_planners_distances_is_its_own(places) -> None:
+    cfg = FssConfig()
+    for occupancy, pano, _ in places:
+        trav = occupancy.traversable(cfg.agent_radius_m, pano.pose.xyz, off_unexplored=True)
+        planner = Planner(occupancy.grid, trav, pano.pose.xyz, cfg)
+        got = skeleton_points(trav, 0.05, cfg.skeleton_clearance_m, planner.distance)
+        want = skeleton_points(trav, 0.05, cfg.skeleton_clearance_m)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+        assert len(want[0]) > 20

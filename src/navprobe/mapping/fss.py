@@ -88,7 +88,7 @@ class CandidateSearch:
         self._occupancy, self._views, self._agent = occupancy, views, agent_pose.xyz
         self._grid, trav, self._planner = _search(occupancy, self._agent, self.cfg,
                                                   extra_traversable)  # fmt: skip
-        self._anchors = _anchors(self._grid, trav, occupancy, self.cfg)
+        self._anchors = _anchors(self._grid, trav, occupancy, self.cfg, self._planner.distance)
         self._found: list[Candidate | None] | None = None  # each anchor's walked-back point
         self._seen: dict[bytes, tuple] = {}  # walk-back points (bytes) -> their visibility
 
@@ -177,11 +177,12 @@ def _lattice(agent: np.ndarray, cfg: FssConfig) -> np.ndarray:
 
 
 # -- anchors --------------------------------------------------------------------------------
-def _anchors(grid: FloorGrid, trav: np.ndarray, occupancy: OccupancyMap,
-             cfg: FssConfig) -> list[_Anchor]:  # fmt: skip
-    """Frontier anchors by area, then skeleton anchors by clearance, each suppressed."""
+def _anchors(grid: FloorGrid, trav: np.ndarray, occupancy: OccupancyMap, cfg: FssConfig,
+             distance: np.ndarray) -> list[_Anchor]:  # fmt: skip
+    """Frontier anchors by area, then skeleton anchors by clearance, each suppressed
+    (`distance`: the planner's distance transform of `trav`)."""
     fronts = np.array([f.point for f in occupancy.frontiers(grid)]).reshape(-1, 2)
-    cells, clearance = skeleton_points(trav, grid.cell_m, cfg.skeleton_clearance_m)
+    cells, clearance = skeleton_points(trav, grid.cell_m, cfg.skeleton_clearance_m, distance)
     skel = grid.centers(cells[np.argsort(-clearance, kind="stable")])
     return [_Anchor(p, "frontier") for p in _suppress(fronts, cfg, cfg.max_frontier_anchors)] + [
         _Anchor(p, "skeleton") for p in _suppress(skel, cfg, cfg.max_skeleton_anchors)

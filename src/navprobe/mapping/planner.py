@@ -25,13 +25,18 @@ STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))  # each undirected 8-neighbour pair on
 class Planner:
     """Shortest paths from `start` (world x, y, z) over the `traversable` cells of `grid`,
     from the start's cell or, when that is not traversable, the nearest traversable one;
-    paths are world points at the start's height y."""
+    paths are world points at the start's height y. `window` is the box (row and column
+    slices) of the traversable cells grown by one cell, and `distance` the Euclidean
+    distance transform of the traversable cells over it: each cell's distance, in cells,
+    to the nearest non-traversable cell centre."""
 
     def __init__(self, grid: FloorGrid, traversable: np.ndarray, start: np.ndarray,
                  config: FssConfig):  # fmt: skip
         self.grid, self.y = grid, float(start[1])
         window = bbox(traversable, pad=1)
         mask = traversable[window]
+        self.window = window
+        self.distance = ndimage.distance_transform_edt(mask)
         offset = np.array([window[0].start, window[1].start])
         self._cells = np.argwhere(mask) + offset  # node -> grid cell
         self._index = np.full(grid.shape, -1)  # grid cell -> node
@@ -41,8 +46,8 @@ class Planner:
         self._pred_list: list[int] | None = None
         node = self._nearest_node(np.asarray(start, float)[[0, 2]])
         if node >= 0:
-            graph = _graph(self._index[window], _cost_factor(mask, grid.cell_m, config),
-                           grid.cell_m)  # fmt: skip
+            factor = _cost_factor(self.distance * grid.cell_m, config)
+            graph = _graph(self._index[window], factor, grid.cell_m)
             self._dist, self._pred = dijkstra(graph, directed=False, indices=node,
                                               return_predecessors=True)  # fmt: skip
         reached = self._cells[np.isfinite(self._dist)]
@@ -101,9 +106,9 @@ class Planner:
         return int(self._index[cell[0, 0], cell[0, 1]]) if self.grid.inside(cell)[0] else -1
 
 
-def _cost_factor(mask: np.ndarray, cell_m: float, config: FssConfig) -> np.ndarray:
-    """Cost per metre of each cell: 1 + w * max(0, 1 - clearance / comfort)."""
-    clearance = ndimage.distance_transform_edt(mask) * cell_m
+def _cost_factor(clearance: np.ndarray, config: FssConfig) -> np.ndarray:
+    """Cost per metre of each cell of clearance (metres): 1 + w * max(0, 1 - clearance /
+    comfort)."""
     shortfall = np.clip(1 - clearance / config.comfort_clearance_m, 0.0, None)
     return 1 + config.clearance_weight * shortfall
 

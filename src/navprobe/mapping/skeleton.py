@@ -25,37 +25,42 @@ TIE_SEED = 0  # medial_axis breaks ties at random: a fixed seed makes the skelet
 EIGHT = ndimage.generate_binary_structure(2, 2)
 
 
-def skeleton_points(traversable: np.ndarray, cell_m: float,
-                    min_clearance_m: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def skeleton_points(
+    traversable: np.ndarray, cell_m: float, min_clearance_m: float,
+    distance: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Medial-axis cells (K, 2) as (row, column) of a traversable mask whose clearance
     is >= `min_clearance_m`, and those clearances (K,), metres: the distance from the
-    cell centre to the nearest non-traversable cell centre."""
+    cell centre to the nearest non-traversable cell centre. `distance` is the distance
+    transform of the mask over its box grown by one cell, when known (`Planner.distance`)."""
     window = bbox(traversable, pad=1)
-    skel, dist = medial_axis(traversable[window], TIE_SEED)
+    skel, dist = medial_axis(traversable[window], TIE_SEED, distance)
     clearance = dist * cell_m
     keep = skel & (clearance >= min_clearance_m)
     cells = np.argwhere(keep) + np.array([window[0].start, window[1].start])
     return cells, clearance[keep]
 
 
-def medial_axis(image: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def medial_axis(image: np.ndarray, seed: int,
+                distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """The medial axis (H, W) bool of a binary image and its distance transform (H, W),
-    cells, as `skimage.morphology.medial_axis(image, return_distance=True, rng=seed)`."""
+    cells, as `skimage.morphology.medial_axis(image, return_distance=True, rng=seed)`;
+    `distance` is that transform when already known (not modified)."""
     keep_table, corner_table = _tables()
     masked = image.astype(bool)
-    distance = ndimage.distance_transform_edt(masked)
-    store_distance = distance.copy()
+    if distance is None:
+        distance = ndimage.distance_transform_edt(masked)
     corner_score = _table_lookup(masked, corner_table)
     i, j = np.mgrid[0 : image.shape[0], 0 : image.shape[1]]
     result = masked.copy()
-    distance = distance[result]
+    inner = distance[result]
     i = np.ascontiguousarray(i[result], dtype=np.intp)
     j = np.ascontiguousarray(j[result], dtype=np.intp)
     result = np.ascontiguousarray(result, np.uint8)
     tiebreaker = np.random.default_rng(seed).permutation(np.arange(masked.sum()))
-    order = _lexsort3(tiebreaker, corner_score[masked], distance)
+    order = _lexsort3(tiebreaker, corner_score[masked], inner)
     _skeletonize_loop(result, i, j, np.ascontiguousarray(order, dtype=np.int32), keep_table)
-    return result.astype(bool), store_distance
+    return result.astype(bool), distance
 
 
 @functools.cache
