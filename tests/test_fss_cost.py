@@ -4,6 +4,7 @@ tolerance): the scripted results must not move."""
 
 from __future__ import annotations
 
+import math
 import pickle
 
 import numpy as np
@@ -97,3 +98,56 @@ def test_the_skeleton_from_the_planners_distances_is_its_own(places) -> None:
         want = skeleton_points(trav, 0.05, cfg.skeleton_clearance_m)
         assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
         assert len(want[0]) > 20
+
+
+def reference_snap(planner: Planner, xz: np.ndarray, max_m: float) -> np.ndarray | None:
+    """`Planner.snap` as it was: one window of cells, its reached ones in row-major order."""
+    r = math.ceil(max_m / planner.grid.cell_m) + 1
+    row, col = planner.grid.cells(xz)[0]
+    window = (slice(max(row - r, 0), max(row + r + 1, 0)),
+              slice(max(col - r, 0), max(col + r + 1, 0)))  # fmt: skip
+    near = planner._reached_at[window].ravel()
+    near = near[near >= 0]
+    if near.size == 0:
+        return None
+    d = np.linalg.norm(planner._reached[near] - xz, axis=1)
+    k = int(np.argmin(d))
+    return planner._reached[near[k]] if d[k] <= max_m else None
+
+
+def reference_path(planner: Planner, goal: np.ndarray) -> np.ndarray | None:
+    """`Planner.path_to` as it was: the predecessors from the goal's node, one path."""
+    cell = planner.grid.cells(goal[[0, 2]])
+    if not planner.grid.inside(cell)[0]:
+        return None
+    node = int(planner._index[cell[0, 0], cell[0, 1]])
+    if node < 0 or not np.isfinite(planner._dist[node]):
+        return None
+    nodes = [node]
+    while planner._pred[nodes[-1]] >= 0:
+        nodes.append(int(planner._pred[nodes[-1]]))
+    xz = planner.grid.centers(planner._cells[nodes[::-1]])
+    return np.column_stack([xz[:, 0], np.full(len(xz), planner.y), xz[:, 1]])
+
+
+def test_snaps_and_paths_at_once_are_each_alone(places) -> None:
+    rng = np.random.default_rng(5)
+    snapped = reached = missed = 0
+    for occupancy, pano, _ in places[::2]:
+        search = CandidateSearch(occupancy, pano.views, pano.pose)
+        planner, y = search._planner, pano.pose.xyz[1]
+        lo, hi = planner._reached.min(axis=0) - 1, planner._reached.max(axis=0) + 1
+        corners = planner._reached[::50] + planner.grid.cell_m / 2  # ties between cells
+        xz = np.concatenate([[a.xz for a in search._anchors], rng.uniform(lo, hi, (150, 2)),
+                             corners, [[1e3, 1e3], [-1e3, 0.0]]])  # fmt: skip
+        for p, got in zip(xz, planner.snap_all(xz, 0.5), strict=True):
+            want = reference_snap(planner, p, 0.5)
+            assert (got is None) == (want is None) and (got is None or np.array_equal(got, want))
+            snapped += got is not None
+            missed += got is None
+        goals = np.column_stack([xz[:, 0], np.full(len(xz), y), xz[:, 1]])
+        for goal, got in zip(goals, planner.paths_to(goals), strict=True):
+            want = reference_path(planner, goal)
+            assert (got is None) == (want is None) and (got is None or np.array_equal(got, want))
+            reached += got is not None
+    assert snapped > 100 and reached > 100 and missed > 10

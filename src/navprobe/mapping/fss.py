@@ -116,23 +116,26 @@ class CandidateSearch:
         there. The walk-back points of all anchors are tested for visibility at once
         (one `project` per view, not one per view and anchor)."""
         if self._found is None:
-            paths = [self._path(anchor.xz) for anchor in self._anchors]
-            walks = [_walk_points(p, self.cfg)[1] for p in paths if p is not None]
-            self._seen.update(_visible_each(walks, self._views, self.cfg.depth_tolerance_m))
+            cfg, paths = self.cfg, self._paths()
+            walks = [None if p is None else _walk_points(p, cfg) for p in paths]
+            points = [w[1] for w in walks if w is not None]
+            self._seen.update(_visible_each(points, self._views, cfg.depth_tolerance_m))
             self._found = [
                 None if p is None
-                else _walk_back(p, self._views, self._agent, a.source, self.cfg, self._seen)
-                for p, a in zip(paths, self._anchors, strict=True)
+                else _walk_back(p, self._views, self._agent, a.source, cfg, self._seen, w)
+                for p, w, a in zip(paths, walks, self._anchors, strict=True)
             ]  # fmt: skip
         return self._found
 
-    def _path(self, xz: np.ndarray) -> np.ndarray | None:
-        """The planned path (K, 3) to the reachable cell nearest a world point (x, z)
-        (within `anchor_snap_m`), or None."""
-        goal = self._planner.snap(xz, self.cfg.anchor_snap_m)
-        if goal is None:
-            return None
-        return self._planner.path_to(np.array([goal[0], self._agent[1], goal[1]]))
+    def _paths(self) -> list[np.ndarray | None]:
+        """Each anchor's planned path (K, 3) to the reachable cell nearest it (within
+        `anchor_snap_m`), or None."""
+        xz = np.array([a.xz for a in self._anchors]).reshape(-1, 2)
+        goals = self._planner.snap_all(xz, self.cfg.anchor_snap_m)
+        y = self._agent[1]
+        snapped = np.array([[g[0], y, g[1]] for g in goals if g is not None]).reshape(-1, 3)
+        paths = iter(self._planner.paths_to(snapped))
+        return [None if g is None else next(paths) for g in goals]
 
 
 def sample_stop_candidates(
@@ -210,11 +213,12 @@ def _suppress(points: np.ndarray, cfg: FssConfig, limit: int) -> list[np.ndarray
 # -- candidates -----------------------------------------------------------------------------
 def _walk_back(path: np.ndarray, views: Sequence[View], agent: np.ndarray, source: Source,
                cfg: FssConfig, seen_before: dict[bytes, tuple] | None = None,
-               ) -> Candidate | None:  # fmt: skip
+               walk: tuple[np.ndarray, np.ndarray] | None = None) -> Candidate | None:  # fmt: skip
     """The farthest acceptable point along `path`, unlabelled. `seen_before` keeps the
     visibility of the points tested (by their bytes): paths to anchors in one direction
-    share their first metres, so their walk-back points are often the same."""
-    s, points = _walk_points(path, cfg)
+    share their first metres, so their walk-back points are often the same. `walk` is
+    `_walk_points` of the path when already known."""
+    s, points = _walk_points(path, cfg) if walk is None else walk
     d = np.linalg.norm((points - agent)[:, [0, 2]], axis=1)
     key = points.tobytes()
     if seen_before is not None and key in seen_before:

@@ -67,32 +67,52 @@ class Planner:
         """Centre (x, z) of the reachable cell nearest a world point (x, z) (the first in
         row-major order on a tie), or None when none lies within `max_m`. Only the cells
         of the square window that holds every cell centre within `max_m` are measured."""
-        xz = np.asarray(xz, float)
+        return self.snap_all(np.asarray(xz, float).reshape(1, 2), max_m)[0]
+
+    def snap_all(self, xz: np.ndarray, max_m: float) -> list[np.ndarray | None]:
+        """`snap` of each world point (N, 2) given as (x, z), at once."""
+        xz = np.asarray(xz, float).reshape(-1, 2)
+        if len(self._reached) == 0:
+            return [None] * len(xz)
         r = math.ceil(max_m / self.grid.cell_m) + 1
-        row, col = self.grid.cells(xz)[0]
-        window = (slice(max(row - r, 0), max(row + r + 1, 0)),
-                  slice(max(col - r, 0), max(col + r + 1, 0)))  # fmt: skip
-        near = self._reached_at[window].ravel()
-        near = near[near >= 0]  # ascending: the window's row-major order is the grid's
-        if near.size == 0:
-            return None
-        d = np.linalg.norm(self._reached[near] - xz, axis=1)
-        k = int(np.argmin(d))
-        return self._reached[near[k]] if d[k] <= max_m else None
+        cells, steps, (h, w) = self.grid.cells(xz), np.arange(-r, r + 1), self.grid.shape
+        rows = cells[:, 0, None, None] + steps[:, None]  # (N, window rows, 1)
+        cols = cells[:, 1, None, None] + steps  # (N, 1, window columns)
+        near = self._reached_at[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+        near[(rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)] = -1
+        near = near.reshape(len(xz), -1)  # each window's cells in row-major order
+        d = np.linalg.norm(self._reached[near] - xz[:, None], axis=2)
+        d[near < 0] = np.inf
+        k = np.argmin(d, axis=1)
+        return [self._reached[near[i, k[i]]] if d[i, k[i]] <= max_m else None
+                for i in range(len(xz))]  # fmt: skip
 
     def path_to(self, goal: np.ndarray) -> np.ndarray | None:
         """World points (K, 3) from the start cell to the cell of `goal` (world x, y, z):
         cell centres at the start's height; None when the goal cell is not reachable."""
-        node = self._node(np.asarray(goal, float))
+        return self.paths_to(np.asarray(goal, float).reshape(1, 3))[0]
+
+    def paths_to(self, goals: np.ndarray) -> list[np.ndarray | None]:
+        """`path_to` of each goal (N, 3), at once."""
+        walks = [self._walk(node) for node in self._nodes(np.asarray(goals, float).reshape(-1, 3))]
+        nodes = np.array([node for walk in walks if walk is not None for node in walk], int)
+        xz = self.grid.centers(self._cells[nodes])
+        points = np.column_stack([xz[:, 0], np.full(len(xz), self.y), xz[:, 1]])
+        ends = np.cumsum([len(walk) for walk in walks if walk is not None])
+        paths = iter(np.split(points, ends[:-1]))
+        return [None if walk is None else next(paths) for walk in walks]
+
+    def _walk(self, node: int) -> list[int] | None:
+        """The nodes from the start to `node` along the predecessors, or None when `node`
+        is -1 or not reached."""
         if node < 0 or not np.isfinite(self._dist[node]):
             return None
-        if self._pred_list is None:  # Python ints: the walk below reads one per step
+        if self._pred_list is None:  # Python ints: the walk reads one per step
             self._pred_list = self._pred.tolist()
         pred, nodes = self._pred_list, [node]
         while pred[nodes[-1]] >= 0:
             nodes.append(pred[nodes[-1]])
-        xz = self.grid.centers(self._cells[nodes[::-1]])
-        return np.column_stack([xz[:, 0], np.full(len(xz), self.y), xz[:, 1]])
+        return nodes[::-1]
 
     def _nearest_node(self, xz: np.ndarray) -> int:
         """The node of the cell of `xz`, or of the nearest traversable cell; -1 if none."""
@@ -101,9 +121,13 @@ class Planner:
         d = ((self._cells - self.grid.cells(xz)[0]) ** 2).sum(axis=1)
         return int(np.argmin(d))
 
-    def _node(self, xyz: np.ndarray) -> int:
-        cell = self.grid.cells(xyz[[0, 2]])
-        return int(self._index[cell[0, 0], cell[0, 1]]) if self.grid.inside(cell)[0] else -1
+    def _nodes(self, xyz: np.ndarray) -> list[int]:
+        """The node of the cell of each world point (N, 3); -1 where there is none."""
+        cells = self.grid.cells(xyz[:, [0, 2]])
+        inside = self.grid.inside(cells)
+        nodes = np.full(len(cells), -1)
+        nodes[inside] = self._index[cells[inside, 0], cells[inside, 1]]
+        return nodes.tolist()
 
 
 def _cost_factor(clearance: np.ndarray, config: FssConfig) -> np.ndarray:
