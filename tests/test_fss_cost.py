@@ -13,7 +13,7 @@ import pytest
 from navprobe.core.camera import CameraConfig
 from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.config import FssConfig
-from navprobe.mapping.fss import CandidateSearch, _visible_each, _walk_back
+from navprobe.mapping.fss import CandidateSearch, _crowded, _visible_each, _walk_back
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.planner import Planner
 from navprobe.mapping.skeleton import skeleton_points
@@ -151,3 +151,42 @@ def test_snaps_and_paths_at_once_are_each_alone(places) -> None:
             assert (got is None) == (want is None) and (got is None or np.array_equal(got, want))
             reached += got is not None
     assert snapped > 100 and reached > 100 and missed > 10
+
+
+def reference_crowded(c, chosen, visited, grid, cfg) -> bool:
+    """`_crowded` as it was: one distance (and line) at a time."""
+    p = np.asarray(c.position)
+    dist = lambda a, b: float(np.hypot(a[0] - b[0], a[2] - b[2]))  # noqa: E731
+    if any(dist(p, np.asarray(o.position)) < cfg.min_separation_m for o in chosen):
+        return True
+    return any(
+        dist(p, v) < cfg.visited_radius_m
+        and bool((grid.free & ~grid.obstacle)[_line(grid, p[[0, 2]], v[[0, 2]])].all())
+        for v in visited
+    )
+
+
+def _line(grid, a_xz, b_xz):
+    """The cells of `FloorGrid.line_is_clear`'s segment, as an index (all inside here)."""
+    a, b = grid.cells(a_xz)[0], grid.cells(b_xz)[0]
+    line = np.round(np.linspace(a, b, int(np.abs(b - a).max()) + 1)).astype(int)
+    assert grid.inside(line).all()
+    return line[:, 0], line[:, 1]
+
+
+def test_crowding_is_the_one_at_a_time_test(places) -> None:
+    rng = np.random.default_rng(7)
+    verdicts = []
+    for occupancy, pano, earlier in places:
+        search = CandidateSearch(occupancy, pano.views, pano.pose)
+        found = [c for c in search._walked() if c is not None]
+        reached = search._planner._reached
+        picks = reached[rng.integers(0, len(reached), 30)]
+        visited = np.array([*earlier, *np.insert(picks, 1, pano.pose.xyz[1], axis=1)])
+        for k, c in enumerate(found):
+            chosen = found[:k:2]
+            for seen in (visited, visited[:0]):
+                got = _crowded(c, chosen, seen, occupancy.grid, search.cfg)
+                assert got == reference_crowded(c, chosen, seen, occupancy.grid, search.cfg)
+                verdicts.append(got)
+    assert 20 < sum(verdicts) < len(verdicts) - 20

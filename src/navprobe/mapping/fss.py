@@ -97,11 +97,9 @@ class CandidateSearch:
         """`sample_candidates`' candidates, away from `visited_nodes` (id -> world x, y, z)."""
         cfg, occupancy = self.cfg, self._occupancy
         level = occupancy.find_level(self._agent[1])
-        visited = [
-            np.asarray(p, float)
-            for p in (visited_nodes or {}).values()
-            if occupancy.find_level(p[1]) == level
-        ]
+        visited = np.array([
+            p for p in (visited_nodes or {}).values() if occupancy.find_level(p[1]) == level
+        ], float).reshape(-1, 3)  # fmt: skip
         chosen: list[Candidate] = []
         for found in self._walked():
             if found is None or _crowded(found, chosen, visited, self._grid, cfg):
@@ -260,16 +258,15 @@ def _visible_each(point_sets: list[np.ndarray], views: Sequence[View],
     return out
 
 
-def _crowded(c: Candidate, chosen: list[Candidate], visited: list[np.ndarray],
-             grid: FloorGrid, cfg: FssConfig) -> bool:  # fmt: skip
-    """Near an earlier candidate, or near a visited node with a clear line to it."""
+def _crowded(c: Candidate, chosen: list[Candidate], visited: np.ndarray, grid: FloorGrid,
+             cfg: FssConfig) -> bool:  # fmt: skip
+    """Near an earlier candidate, or near a visited node (world points (V, 3)) with a clear
+    line to it."""
     p = np.asarray(c.position)
-    if any(_dist(p, np.asarray(o.position)) < cfg.min_separation_m for o in chosen):
+    if chosen and (_dist(p, np.array([o.position for o in chosen])) < cfg.min_separation_m).any():
         return True
-    return any(
-        _dist(p, v) < cfg.visited_radius_m and grid.line_is_clear(p[[0, 2]], v[[0, 2]])
-        for v in visited
-    )
+    near = visited[_dist(p, visited) < cfg.visited_radius_m]
+    return any(grid.line_is_clear(p[[0, 2]], v[[0, 2]]) for v in near)
 
 
 def _candidate(p: np.ndarray, source: Source, length: float, seen: np.ndarray,
@@ -289,6 +286,6 @@ def _arc_lengths(path: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
 
 
-def _dist(a: np.ndarray, b: np.ndarray) -> float:
-    """Horizontal distance between two world points (x, y, z)."""
-    return float(np.hypot(a[0] - b[0], a[2] - b[2]))
+def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Horizontal distances (N,) from a world point (x, y, z) to world points (N, 3)."""
+    return np.hypot(a[0] - b[:, 0], a[2] - b[:, 2])

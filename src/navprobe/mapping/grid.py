@@ -138,7 +138,8 @@ class FloorGrid:
         line = np.round(np.linspace(a, b, n)).astype(int)
         if not self.inside(line).all():
             return False
-        return bool((self.free & ~self.obstacle)[line[:, 0], line[:, 1]].all())
+        rows, cols = line[:, 0], line[:, 1]
+        return bool((self.free[rows, cols] & ~self.obstacle[rows, cols]).all())
 
 
 def _traversable(free: np.ndarray, obstacle: np.ndarray, extra: np.ndarray | None, gap: int,
