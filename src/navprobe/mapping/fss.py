@@ -148,8 +148,8 @@ def sample_stop_candidates(
     points = _lattice(agent_pose.xyz, cfg)
     seen, pixels = visible_pixels(points, views, cfg.depth_tolerance_m)
     chosen = []
-    for k in np.flatnonzero(seen.any(axis=0)):
-        path = planner.path_to(points[k])
+    ks = np.flatnonzero(seen.any(axis=0))
+    for k, path in zip(ks, planner.paths_to(points[ks]), strict=True):
         if path is not None:
             length = float(_arc_lengths(path)[-1])
             chosen.append(_candidate(points[k], "stop", length, seen[:, k], pixels[:, k]))
