@@ -16,11 +16,9 @@ named on stderr and not timed).
 Breakdown (median and mean ms per decision, exclusive: a part's time excludes the parts
 it calls): the agent's functions below are wrapped with timers for the run. The
 scripted reasoner's calls (with the agent's reply checks they run) are its "model"
-time, outside agent_s; "rest" is agent_s minus the timed agent parts. The map update and
-the FSS search run on the agent's worker thread beside the main thread: the parts are
-timed on both, and "work" (their sum) is what the agent computes per decision, against
-agent_s, the wall time it takes. The compaction of an episode's records after its last
-decision (outside agent_s) is reported on its own, per decision.
+time, outside agent_s; "rest" is agent_s minus the timed agent parts. The compaction of
+an episode's records after its last decision (outside agent_s) is reported on its own,
+per decision.
 """
 
 from __future__ import annotations
@@ -29,7 +27,6 @@ import argparse
 import statistics
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -89,31 +86,25 @@ OUTSIDE_AGENT_S = ("scripted reasoner", "trace")
 
 
 class Timers:
-    """Exclusive wall time per part, summed per decision (a decision ends at its trace
-    line) over both of the agent's threads: the map update and the FSS search run on
-    its worker thread while the main thread goes on, so the parts add up to the work
-    done, which may exceed agent_s (the decision's wall time less world and model)."""
+    """Exclusive wall time per part, summed per decision (a decision ends at its trace line)."""
 
     def __init__(self) -> None:
         self.now: dict[str, float] = {}
         self.decisions: list[dict[str, float]] = []
-        self._local = threading.local()  # per thread: time in nested parts, per open frame
-        self._lock = threading.Lock()
+        self._stack: list[float] = []  # time spent in nested parts, per open frame
 
     def wrap(self, part: str, fn: Callable) -> Callable:
         def timed(*args, **kwargs):
-            stack = self._local.__dict__.setdefault("stack", [])
-            stack.append(0.0)
+            self._stack.append(0.0)
             t0 = time.perf_counter()
             try:
                 return fn(*args, **kwargs)
             finally:
                 elapsed = time.perf_counter() - t0
-                inner = stack.pop()
-                with self._lock:
-                    self.now[part] = self.now.get(part, 0.0) + elapsed - inner
-                if stack:
-                    stack[-1] += elapsed
+                inner = self._stack.pop()
+                self.now[part] = self.now.get(part, 0.0) + elapsed - inner
+                if self._stack:
+                    self._stack[-1] += elapsed
 
         timed.__wrapped__ = fn
         return timed
@@ -260,16 +251,9 @@ def report(steps: list[dict], parts: list[dict[str, float]], pano: list[float]) 
         if part not in OUTSIDE_AGENT_S:
             timed_agent.append(xs)
         print(f"  {part:26s} {statistics.median(xs):10.1f} {statistics.mean(xs):9.1f}")
-    work = [sum(col) for col in zip(*timed_agent, strict=True)]
-    rest = [a - w for a, w in zip(agent, work, strict=True)]
-    print(f"  {'rest of agent_s':26s} {statistics.median(rest):10.1f} {statistics.mean(rest):9.1f}"
-          "  (agent_s - parts: below 0 where the parts overlapped)")  # fmt: skip
-    print(f"  {'parts in all (work)':26s} {statistics.median(work):10.1f} "
-          f"{statistics.mean(work):9.1f}")  # fmt: skip
-    print(
-        f"\nratio agent_s / panorama (medians): {statistics.median(agent) / p:.2f}; "
-        f"work (timed parts, both threads) / panorama: {statistics.median(work) / p:.2f}"
-    )
+    rest = [a - sum(col) for a, col in zip(agent, zip(*timed_agent, strict=True), strict=True)]
+    print(f"  {'rest of agent_s':26s} {statistics.median(rest):10.1f} {statistics.mean(rest):9.1f}")
+    print(f"\nratio agent_s / panorama (medians): {statistics.median(agent) / p:.2f}")
 
 
 if __name__ == "__main__":

@@ -87,14 +87,10 @@ def choose_skill(mem: EpisodeMemory, place: Place, decision: int, assessment: st
     `stored`), with the candidates sampled there; `anchors` are the places a Backtrack
     may switch to. When every candidate lies near a visited place (an explored
     neighbourhood), they are kept rather than leaving no waypoint at all (the trace
-    says `candidates_near_visited`). The search at the robot's place was started when
-    its panorama was mapped (`Place.search`); a stored place's is made here."""
+    says `candidates_near_visited`)."""
     node = mem.graph.nodes[place.node_id]
     visited = {n: p.pose.position for n, p in mem.graph.nodes.items() if n != place.node_id}
-    if place.search is not None:
-        search = place.search.result()
-    else:
-        search = CandidateSearch(mem.occupancy, place.views, node.pose)
+    search = CandidateSearch(mem.occupancy, place.views, node.pose)
     cands = search.candidates(visited)
     if not cands and visited:
         cands = search.candidates()

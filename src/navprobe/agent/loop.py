@@ -18,7 +18,6 @@ from navprobe.agent.state import CallFailure, EpisodeMemory, Place, StepRecord
 from navprobe.agent.timing import TimedEnvironment, split_times
 from navprobe.agent.trace import TraceWriter, rounded
 from navprobe.envs.base import Environment
-from navprobe.mapping.fss import CandidateSearch
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.task_state import TaskState
 from navprobe.perception.detector import Detector
@@ -86,7 +85,7 @@ class NavProbeAgent:
                 if self.progress:
                     self.progress(step.to_dict())
         finally:
-            mem.close()
+            mem.store.close()
             trace.close()
         return out
 
@@ -140,13 +139,9 @@ class NavProbeAgent:
             out.ended_by, out.error = ending.ended_by, ending.error
 
     def _observe(self, env: Environment, mem: EpisodeMemory, step: StepRecord) -> Place:
-        """A new panorama: the map integrates it on the worker thread while this one
-        detects, stores and describes the place (none of which reads the map); once
-        the map holds it, the FSS search there starts on the worker, for the skill
-        policy (the executive's rounds come first). Both compute what they would here."""
         pano = capture_panorama(env)
-        level = mem.occupancy.level_for(pano.pose.position[1])  # as integrate_views finds it
-        mapped = mem.worker.submit(mem.occupancy.integrate_views, pano.views, pano.pose)
+        mem.occupancy.integrate_views(pano.views, pano.pose)
+        level = mem.occupancy.level_for(pano.pose.position[1])
         dets = []
         if mem.detector is not None:
             dets = [d for k, v in enumerate(pano.views) for d in mem.detector.detect(v, k)]
@@ -164,9 +159,7 @@ class NavProbeAgent:
         step.data.update(node=node, pose={"position": pano.pose.position, "yaw": pano.pose.yaw},
                          floor=level, detections=[d.category for d in dets],
                          **_place_fields(mem.graph, node))  # fmt: skip
-        mapped.result()  # the map job's error, if any, is raised here
-        search = mem.worker.submit(CandidateSearch, mem.occupancy, pano.views, pano.pose)
-        return Place(node, list(pano.views), dets, search)
+        return Place(node, list(pano.views), dets)
 
 
 SKILL_CATEGORIES = ("stairs",)  # detected in every episode: VerticalMove is grounded on them

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from navprobe.agent.stairs import StairMove
 from navprobe.core.observation import Detection, MoveOutcome, View
-from navprobe.mapping.fss import CandidateSearch
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.memory.graph import EpisodicGraph
 from navprobe.memory.knowledge import EntityKnowledge
@@ -66,20 +64,12 @@ class EpisodeMemory:
     # the refs the latest executive rounds inspected (every ref under full_graph, whose
     # preload shows them all): what the skill policy's and the grounder's BEVs draw
     inspected: list[str] = field(default_factory=list)
-    # one thread for a new panorama's map update and FSS search (`NavProbeAgent._observe`)
-    worker: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(
-        max_workers=1, thread_name_prefix="navprobe-map"))  # fmt: skip
 
     @classmethod
     def create(cls, goal: str, kind: str, folder: Path) -> EpisodeMemory:
         store = RecordStore(folder / RECORDS)
         return cls(goal, kind, store, EpisodicGraph(store), EntityKnowledge(), OccupancyMap(),
                    None)  # fmt: skip
-
-    def close(self) -> None:
-        """Wait for the worker thread's job and every record write, then release both."""
-        self.worker.shutdown(wait=True)
-        self.store.close()
 
 
 CONNECTION_KINDS = ("connection", "timeout")
@@ -131,11 +121,8 @@ class StepRecord:
 
 @dataclass
 class Place:
-    """The place a decision reasons about: its node, views and detections; at the
-    robot's physical place also its FSS search, started on the episode's worker thread
-    once the map holds the place's panorama (`NavProbeAgent._observe`)."""
+    """The place a decision reasons about: its node, views and detections."""
 
     node_id: str
     views: list[View]
     detections: list[Detection]
-    search: Future[CandidateSearch] | None = None
