@@ -74,6 +74,11 @@ def test_candidates_are_those_of_each_anchor_walked_alone(places) -> None:
 
 
 def test_point_sets_seen_at_once_are_each_seen_alone(places) -> None:
+    """This rests on the BLAS product giving a row the same bits whatever the other rows
+    of a call of two or more (so with the OpenBLAS of numpy's wheels here; one row takes
+    another routine). Under a BLAS where it does not hold, FSS's batched candidates
+    would differ from one-at-a-time ones in the last bits of their pixels, and this
+    test fails to say so."""
     pano = places[2][1]
     rng = np.random.default_rng(3)
     sets = [
