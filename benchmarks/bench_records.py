@@ -115,7 +115,7 @@ def main() -> None:
             copy = Path(tmp) / "compact" / folder.name
             shutil.copytree(folder, copy)
             t0 = time.perf_counter()
-            keep_records(copy / RECORDS)
+            keep_records(copy / RECORDS, "compact", decisions_of(copy))  # as run_one does
             seconds.append((time.perf_counter() - t0) / decisions_of(copy))
             kept.append(copy)
         report(f"{args.kind}, kept compact (the default)", kept)

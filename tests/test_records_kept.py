@@ -118,11 +118,11 @@ def _play(folder: Path, keep: str, monkeypatch) -> tuple[dict, list[int]]:
     widths: list[int] = []
     original = records_kept.keep_records
 
-    def spy(records: Path, mode: str = "compact"):
-        assert not (records.parent / "metrics.json").exists()
+    def spy(records: Path, mode: str = "compact", decisions: int | None = None):
+        assert not (records.parent / "metrics.json").exists() and decisions == 2
         store = RecordStore.open(records)
         widths.extend(store.rgb(f"o{k}").shape[1] for k in range(4))
-        return original(records, mode)
+        return original(records, mode, decisions)
 
     monkeypatch.setattr("navprobe.agent.runner.keep_records", spy)
     episode = next(iter_episodes("vln", 1, 100))
@@ -177,3 +177,48 @@ def test_eval_keeps_records_as_asked_under_the_same_configuration(tmp_path):
         assert json.loads(kept.read_text())["mode"] == keep
         hashes[keep] = sorted(p.name for p in (out / "configs").iterdir())
     assert hashes["compact"] == hashes["all"]  # what is kept does not change results
+
+
+def _records_bytes(folder: Path) -> int:
+    """Bytes of the record folder's own files (the call log aside), as the budget counts."""
+    own = [p for p in folder.iterdir() if p.is_file() and p.name != KEPT_FILE]
+    return sum(p.stat().st_size for p in own if not p.name.startswith("calls"))
+
+
+def _frame_widths(folder: Path) -> set[int]:
+    store = RecordStore.open(folder)
+    return {store.rgb(f"f{k}").shape[1] for k in range(len(store) - 4)}
+
+
+def test_frames_keep_their_width_when_the_records_fit_the_budget(written, tmp_path):
+    folder = _copy(written[0], tmp_path / "records")
+    keep_records(folder, "compact", decisions=1)  # 4 views and 3 frames: well under 130 kB
+    assert _records_bytes(folder) <= records_kept.RECORDS_KB_PER_DECISION * 1000
+    assert _frame_widths(folder) == {records_kept.FRAME_WIDTH}
+    assert read_kept(folder)["frame_width"] == records_kept.FRAME_WIDTH
+
+
+def test_a_long_walk_shrinks_its_frames_to_fit_the_budget(written, tmp_path, monkeypatch):
+    """Many frames per decision (a long walk): the frames are scaled down together until
+    the records fit the budget, and compacting again changes nothing."""
+    views = written[1]
+    folder = tmp_path / "records"
+    store = RecordStore(folder)
+    for view in views:
+        store.add_view(view)
+    for k in range(40):  # 40 frames in one decision, each a different view's picture
+        store.add_frame(MoveFrame(views[k % 4].rgb[:, ::-1].copy() if k % 2 else views[k % 4].rgb,
+                                  Pose((0.1 * k, 0.0, 0.0), 0.0)))  # fmt: skip
+    store.close()
+    unbudgeted = _copy(folder, tmp_path / "plain")
+    keep_records(unbudgeted, "compact")
+    budget = _records_bytes(unbudgeted) * 0.7 / 1000  # kB: 30 % less than plain compaction
+    monkeypatch.setattr(records_kept, "RECORDS_KB_PER_DECISION", budget)
+    keep_records(folder, "compact", decisions=1)
+    widths = _frame_widths(folder)
+    assert len(widths) == 1 and records_kept.MIN_FRAME_WIDTH <= widths.pop() < 320
+    assert _records_bytes(folder) <= budget * 1000
+    assert read_kept(folder)["frame_width"] < records_kept.FRAME_WIDTH
+    before = _digests(folder)
+    assert keep_records(folder, "compact", decisions=1).rewritten == 0
+    assert _digests(folder) == before

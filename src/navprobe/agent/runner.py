@@ -79,7 +79,7 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
         scored = {**env.metrics(), "actions": env.actions_used} if started else {}
     except Exception as exc:
         outcome = outcome if is_error(vars(outcome)) else _failed(folder, exc)
-    _keep(folder / RECORDS, keep)
+    _keep(folder / RECORDS, keep, outcome.decisions)
     metrics = {
         "episode_id": episode.episode_id, "scene_id": episode.scene_id, "kind": episode.kind,
         **scored, "decisions": outcome.decisions, "stopped": outcome.stopped,
@@ -89,13 +89,14 @@ def run_one(env: Environment, episode: EpisodeSpec, agent: NavProbeAgent, folder
     return metrics
 
 
-def _keep(records: Path, keep: KeepRecords) -> None:
-    """Keep the finished episode's records as `keep` says; a record that cannot be
-    rewritten stays as it was, named in records/kept.json (the episode is still scored)."""
+def _keep(records: Path, keep: KeepRecords, decisions: int) -> None:
+    """Keep the finished episode's records (of `decisions` decisions) as `keep` says; a
+    record that cannot be rewritten stays as it was, named in records/kept.json (the
+    episode is still scored)."""
     if not records.is_dir():
         return
     try:
-        keep_records(records, keep)
+        keep_records(records, keep, decisions)
     except (OSError, ValueError) as exc:
         (records / KEPT_FILE).write_text(json.dumps({"mode": keep, "error": str(exc)}))
 

@@ -7,7 +7,10 @@ default of `run_one`) keeps every record, each smaller:
 - panorama views `o<k>.jpg` at `VIEW_WIDTH` px wide (JPEG quality `JPEG_QUALITY`); the
   view's camera in `records.jsonl` is unchanged, so `RecordStore.view` scales the image
   back to the camera's size and every overlay still lands where it did;
-- move frames `f<k>.jpg` at `FRAME_WIDTH` px wide;
+- move frames `f<k>.jpg` at `FRAME_WIDTH` px wide, or narrower when the records would
+  otherwise take more than `RECORDS_KB_PER_DECISION` (the call log aside) per decision
+  of the episode: long walks store many frames per decision, and their frames are then
+  scaled down together (not below `MIN_FRAME_WIDTH`) until the records fit;
 - depth `o<k>.depth.png` at the same stride, rounded to `DEPTH_STEP_MM` (written at
   zlib level `PNG_LEVEL`);
 - the call log (`calls.jsonl`, `calls/`) as it is: its images are the exact bytes a
@@ -16,13 +19,15 @@ default of `run_one`) keeps every record, each smaller:
 `"all"` keeps the files as written. Either way `records/kept.json` says what was done
 (`KEPT_FILE`: mode, the sizes, bytes before and after). Every file is replaced
 atomically and a file already at or under its width is left alone, so an interrupted
-compaction is finished by running it again. About 150 kB per decision with the defaults
-on the built-in scenes at 960x540 (docs/benchmarks.md, "Records on disk").
+compaction is finished by running it again. At most 150 kB per decision with the
+defaults on the built-in scenes at 960x540, the trace included (docs/benchmarks.md,
+"Issue 24, records a benchmark can afford").
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -38,6 +43,10 @@ VIEW_WIDTH = 480  # px, panorama views
 FRAME_WIDTH = 320  # px, move frames
 JPEG_QUALITY = 80
 DEPTH_STEP_MM = 10
+# per decision, what views, depth, frames and the index may take once compact: with the
+# trace and the rest of an episode folder (under 20 kB per decision) at most 150 kB
+RECORDS_KB_PER_DECISION = 130
+MIN_FRAME_WIDTH = 160  # px: move frames are not scaled below this to fit the budget
 PNG_LEVEL = 6  # zlib level of the rewritten depth (9 is 10 % smaller and 9x slower)
 
 
@@ -51,20 +60,25 @@ class KeptSummary:
     bytes_after: int
 
 
-def keep_records(records: Path, mode: KeepRecords = "compact") -> KeptSummary:
-    """Compact (or keep) the record folder `records` of a finished episode; the summary,
-    also written to `records/kept.json`."""
+def keep_records(records: Path, mode: KeepRecords = "compact",
+                 decisions: int | None = None) -> KeptSummary:  # fmt: skip
+    """Compact (or keep) the record folder `records` of a finished episode of `decisions`
+    decisions (None: no budget, frames at `FRAME_WIDTH`); the summary, also written to
+    `records/kept.json`."""
     if mode not in KEEP_CHOICES:
         raise ValueError(f"keep_records: {mode!r} is not one of {', '.join(KEEP_CHOICES)}")
     records = Path(records)
     files = sorted(p for p in records.rglob("*") if p.is_file() and p.name != KEPT_FILE)
     before = sum(p.stat().st_size for p in files)
-    rewritten = 0
+    rewritten, frame_width = 0, FRAME_WIDTH
     if mode == "compact":
         rewritten = sum(_compact(p, records) for p in files)
+        if decisions:
+            frame_width, fitted = _fit_frames(records, files, decisions)
+            rewritten += fitted
     after = sum(p.stat().st_size for p in files)
     summary = KeptSummary(mode, rewritten, before, after)
-    settings = {"view_width": VIEW_WIDTH, "frame_width": FRAME_WIDTH,
+    settings = {"view_width": VIEW_WIDTH, "frame_width": frame_width,
                 "jpeg_quality": JPEG_QUALITY,
                 "depth_step_mm": DEPTH_STEP_MM} if mode == "compact" else {}  # fmt: skip
     if records.is_dir():
@@ -89,6 +103,33 @@ def _compact(path: Path, records: Path) -> bool:
         return False  # the call log's images: the bytes the model was sent, kept exactly
     width = VIEW_WIDTH if name.startswith("o") else FRAME_WIDTH
     return _rewrite_jpeg(path, width)
+
+
+def _fit_frames(records: Path, files: list[Path], decisions: int) -> tuple[int, int]:
+    """Scale the compact move frames down together while the records (the call log aside)
+    take more than `RECORDS_KB_PER_DECISION` per decision: JPEG bytes go roughly with
+    the area, so each pass narrows them by the square root of the share they may keep.
+    The frames' width after, and how many rewrites were made."""
+    own = [p for p in files if p.parent == records]
+    frames = [p for p in own if p.name.startswith("f") and p.name.endswith(".jpg")]
+    width, rewrites = (_jpeg_width(frames[0]) if frames else FRAME_WIDTH), 0
+    budget = RECORDS_KB_PER_DECISION * 1000 * decisions
+    while frames and width > MIN_FRAME_WIDTH:
+        total, frame_bytes = (sum(p.stat().st_size for p in ps) for ps in (own, frames))
+        if total <= budget:
+            break
+        share = max(frame_bytes - (total - budget), 0) / frame_bytes
+        width = max(MIN_FRAME_WIDTH, min(width - 1, int(width * math.sqrt(share))))
+        rewrites += sum(_rewrite_jpeg(p, width) for p in frames)
+    return width, rewrites
+
+
+def _jpeg_width(path: Path) -> int:
+    """The width (px) of a JPEG file."""
+    image = cv2.imdecode(np.fromfile(path, np.uint8), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise ValueError(f"{path}: not a JPEG image")
+    return int(image.shape[1])
 
 
 def _rewrite_jpeg(path: Path, width: int) -> bool:
