@@ -198,22 +198,32 @@ def test_frames_keep_their_width_when_the_records_fit_the_budget(written, tmp_pa
     assert read_kept(folder)["frame_width"] == records_kept.FRAME_WIDTH
 
 
-def test_a_long_walk_shrinks_its_frames_to_fit_the_budget(written, tmp_path, monkeypatch):
-    """Many frames per decision (a long walk): the frames are scaled down together until
-    the records fit the budget, and compacting again changes nothing."""
-    views = written[1]
-    folder = tmp_path / "records"
+def _long_walk(views: list, folder: Path) -> Path:
+    """A record folder of one decision with 40 move frames (a long walk)."""
     store = RecordStore(folder)
     for view in views:
         store.add_view(view)
-    for k in range(40):  # 40 frames in one decision, each a different view's picture
+    for k in range(40):  # each frame a view's picture, every other one mirrored
         store.add_frame(MoveFrame(views[k % 4].rgb[:, ::-1].copy() if k % 2 else views[k % 4].rgb,
                                   Pose((0.1 * k, 0.0, 0.0), 0.0)))  # fmt: skip
     store.close()
-    unbudgeted = _copy(folder, tmp_path / "plain")
-    keep_records(unbudgeted, "compact")
-    budget = _records_bytes(unbudgeted) * 0.7 / 1000  # kB: 30 % less than plain compaction
+    return folder
+
+
+def _tight_budget(folder: Path, scratch: Path, monkeypatch) -> float:
+    """A budget (kB per decision) 30 % under what plain compaction leaves of `folder`."""
+    plain = _copy(folder, scratch)
+    keep_records(plain, "compact")
+    budget = _records_bytes(plain) * 0.7 / 1000
     monkeypatch.setattr(records_kept, "RECORDS_KB_PER_DECISION", budget)
+    return budget
+
+
+def test_a_long_walk_shrinks_its_frames_to_fit_the_budget(written, tmp_path, monkeypatch):
+    """Many frames per decision (a long walk): the frames are scaled down together until
+    the records fit the budget, and compacting again changes nothing."""
+    folder = _long_walk(written[1], tmp_path / "records")
+    budget = _tight_budget(folder, tmp_path / "plain", monkeypatch)
     keep_records(folder, "compact", decisions=1)
     widths = _frame_widths(folder)
     assert len(widths) == 1 and records_kept.MIN_FRAME_WIDTH <= widths.pop() < 320
@@ -222,3 +232,16 @@ def test_a_long_walk_shrinks_its_frames_to_fit_the_budget(written, tmp_path, mon
     before = _digests(folder)
     assert keep_records(folder, "compact", decisions=1).rewritten == 0
     assert _digests(folder) == before
+
+
+def test_compaction_on_threads_writes_the_bytes_of_one_at_a_time(written, tmp_path, monkeypatch):
+    source = _long_walk(written[1], tmp_path / "records")  # its frames are narrowed too
+    _tight_budget(source, tmp_path / "plain", monkeypatch)
+    threaded = _copy(source, tmp_path / "threaded")
+    monkeypatch.setattr(records_kept, "COMPACT_THREADS", 4)
+    assert keep_records(threaded, "compact", decisions=1).rewritten
+    monkeypatch.setattr(records_kept, "COMPACT_THREADS", 1)
+    single = _copy(source, tmp_path / "single")
+    keep_records(single, "compact", decisions=1)
+    assert _digests(threaded) == _digests(single)
+    assert (threaded / KEPT_FILE).read_text() == (single / KEPT_FILE).read_text()

@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Literal
@@ -47,6 +48,9 @@ DEPTH_STEP_MM = 10
 # trace and the rest of an episode folder (under 20 kB per decision) at most 150 kB
 RECORDS_KB_PER_DECISION = 130
 MIN_FRAME_WIDTH = 160  # px: move frames are not scaled below this to fit the budget
+# files compacted at once (cv2 decodes and encodes without the GIL): the episode is over,
+# so the cores it used are free
+COMPACT_THREADS = max(1, min(4, os.cpu_count() or 1))
 PNG_LEVEL = 6  # zlib level of the rewritten depth (9 is 10 % smaller and 9x slower)
 
 
@@ -72,10 +76,11 @@ def keep_records(records: Path, mode: KeepRecords = "compact",
     before = sum(p.stat().st_size for p in files)
     rewritten, frame_width = 0, FRAME_WIDTH
     if mode == "compact":
-        rewritten = sum(_compact(p, records) for p in files)
-        if decisions:
-            frame_width, fitted = _fit_frames(records, files, decisions)
-            rewritten += fitted
+        with ThreadPoolExecutor(COMPACT_THREADS, thread_name_prefix="records-kept") as pool:
+            rewritten = sum(pool.map(lambda p: _compact(p, records), files))
+            if decisions:
+                frame_width, fitted = _fit_frames(records, files, decisions, pool)
+                rewritten += fitted
     after = sum(p.stat().st_size for p in files)
     summary = KeptSummary(mode, rewritten, before, after)
     settings = {"view_width": VIEW_WIDTH, "frame_width": frame_width,
@@ -105,7 +110,8 @@ def _compact(path: Path, records: Path) -> bool:
     return _rewrite_jpeg(path, width)
 
 
-def _fit_frames(records: Path, files: list[Path], decisions: int) -> tuple[int, int]:
+def _fit_frames(records: Path, files: list[Path], decisions: int,
+                pool: ThreadPoolExecutor) -> tuple[int, int]:  # fmt: skip
     """Scale the compact move frames down together while the records (the call log aside)
     take more than `RECORDS_KB_PER_DECISION` per decision: JPEG bytes go roughly with
     the area, so each pass narrows them by the square root of the share they may keep.
@@ -120,7 +126,7 @@ def _fit_frames(records: Path, files: list[Path], decisions: int) -> tuple[int, 
             break
         share = max(frame_bytes - (total - budget), 0) / frame_bytes
         width = max(MIN_FRAME_WIDTH, min(width - 1, int(width * math.sqrt(share))))
-        rewrites += sum(_rewrite_jpeg(p, width) for p in frames)
+        rewrites += sum(pool.map(_rewrite_jpeg, frames, [width] * len(frames)))
     return width, rewrites
 
 
