@@ -107,8 +107,13 @@ def test_errors_are_kept_on_resume_unless_retried(tmp_path):
     settings = [small_settings(tmp_path)]
     _evaluate(tmp_path, settings, (ep,), runs=1)
     assert _evaluate(tmp_path, settings, (ep,), runs=1).written == []
+    folder = tmp_path / _rows(tmp_path)[0]["folder"]
+    first = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
     retried = _evaluate(tmp_path, settings, (ep,), runs=1, retry_errors=True).written
     assert len(retried) == 1 and len(_rows(tmp_path)) == 2  # appended, nothing overwritten
+    aside = folder.with_name(folder.name + ".superseded-1")  # the first run's folder, kept
+    assert {p.name: p.read_bytes() for p in aside.iterdir() if p.is_file()} == first
+    assert "error.txt" in first and (folder / "metrics.json").is_file()
 
 
 def test_a_worker_that_dies_costs_a_retry_then_an_error_row(tmp_path):

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from cli_checks import NAVPROBE, navprobe, one_line_error, written_episodes
+from navprobe.eval.jobs import set_aside
 
 TINY = [
     "--runs",
@@ -105,6 +106,7 @@ def test_a_corrupt_line_names_file_and_line_and_skip_corrupt_sets_it_aside(tmp_p
                    "and 1 more corrupt lines", "--skip-corrupt")  # fmt: skip
     assert (folder / "results.jsonl").read_bytes() == before
     assert not (folder / LOCK).exists()  # an error exit releases the lock too
+    traces = {p.parent: p.read_bytes() for p in folder.glob("episodes/**/trace.jsonl")}
     resumed = tiny_eval(folder, "--skip-corrupt", count=2)
     assert resumed.returncode == 0, resumed.stderr
     warnings = [x for x in resumed.stderr.splitlines() if x.startswith("warning:")]
@@ -115,6 +117,10 @@ def test_a_corrupt_line_names_file_and_line_and_skip_corrupt_sets_it_aside(tmp_p
     assert aside == [{"line": 1, "text": cut}, {"line": 2, "text": '{"note": "an edit"}'}]
     now = [json.loads(x) for x in (folder / "results.jsonl").read_text().splitlines()]
     assert now[0] == json.loads(rows[1]) and [r["episode_id"] for r in now] == ["1", "0"]
+    rerun = folder / now[1]["folder"]  # the episode run again; its first folder kept aside
+    aside = rerun.with_name(rerun.name + ".superseded-1")
+    assert (aside / "trace.jsonl").read_bytes() == traces[rerun] and (aside / "records").is_dir()
+    assert (rerun / "trace.jsonl").is_file() and (rerun / "metrics.json").is_file()
     assert navprobe("report", str(folder)).returncode == 0
 
 
@@ -191,3 +197,15 @@ def test_a_lock_left_by_a_killed_eval_is_taken_over_with_a_note(tmp_path):
                      "releasing it"]  # fmt: skip
     assert f"0 episodes run, {done} already done" in res.stderr
     assert not (out / LOCK).exists()
+
+
+def test_a_replaced_episode_folder_is_set_aside_under_the_first_free_name(tmp_path):
+    folder = tmp_path / "run0" / "house_s1__0"
+    for k in (1, 2):
+        folder.mkdir(parents=True)
+        (folder / "trace.jsonl").write_text(f"run {k}\n")
+        assert set_aside(folder) == folder.with_name(f"house_s1__0.superseded-{k}")
+    assert not folder.exists()
+    kept = sorted(p.name for p in folder.parent.iterdir())
+    assert kept == ["house_s1__0.superseded-1", "house_s1__0.superseded-2"]
+    assert (folder.parent / kept[1] / "trace.jsonl").read_text() == "run 2\n"

@@ -10,7 +10,6 @@ that cannot be loaded, a broken environment) becomes a row with `status: "error"
 from __future__ import annotations
 
 import hashlib
-import shutil
 import time
 import traceback
 from dataclasses import dataclass
@@ -170,6 +169,21 @@ def _identity(job: EpisodeJob) -> dict[str, Any]:
     }  # fmt: skip
 
 
+SUPERSEDED = ".superseded-"  # an episode folder a new run of its episode replaced
+
+
+def set_aside(folder: Path) -> Path:
+    """Move an episode folder that a new run of its episode replaces (a run killed with
+    it in flight, an error run again by `--retry-errors`, an episode whose row
+    `--skip-corrupt` set aside) to the first free `<name>.superseded-<k>` beside it,
+    k = 1, 2, ...; nothing of it is lost. The new path."""
+    k = 1
+    while (aside := folder.with_name(f"{folder.name}{SUPERSEDED}{k}")).exists():
+        k += 1
+    folder.rename(aside)
+    return aside
+
+
 def _play(job: EpisodeJob, folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     from navprobe.agent.loop import NavProbeAgent
     from navprobe.agent.runner import run_one
@@ -177,8 +191,8 @@ def _play(job: EpisodeJob, folder: Path) -> tuple[dict[str, Any], dict[str, Any]
     from navprobe.reasoning.factory import make_reasoner
 
     s = job.settings
-    if folder.exists():  # left by a run that was killed with this episode in flight
-        shutil.rmtree(folder)
+    if folder.exists():  # an earlier run of this episode: killed in flight, retried, or corrupt
+        set_aside(folder)
     cfg = s.agent.model_copy(update={"detector_seed": job.seed})
     opts = s.reasoner.model_copy(update={"seed": job.seed})
     weights = Path(s.yolo_weights) if s.yolo_weights else None
