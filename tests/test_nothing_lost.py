@@ -16,7 +16,10 @@ from pathlib import Path
 import pytest
 
 from cli_checks import NAVPROBE, navprobe, one_line_error, written_episodes
+from navprobe import DEFAULT_SEED
 from navprobe.eval.jobs import set_aside
+from navprobe.sim.episodes import iter_episodes
+from navprobe.sim.habitat_export import scene_folders
 
 TINY = [
     "--runs",
@@ -209,3 +212,25 @@ def test_a_replaced_episode_folder_is_set_aside_under_the_first_free_name(tmp_pa
     kept = sorted(p.name for p in folder.parent.iterdir())
     assert kept == ["house_s1__0.superseded-1", "house_s1__0.superseded-2"]
     assert (folder.parent / kept[1] / "trace.jsonl").read_text() == "run 2\n"
+
+
+def test_export_habitat_never_claims_a_users_file_in_a_house_scene_folder(tmp_path):
+    root = tmp_path / "root"
+    house = scene_folders(list(iter_episodes("vln", 1, DEFAULT_SEED, 0.3)), root)[0]
+    mine, notes = house / f"{house.name}.glb", house / "notes.txt"
+    house.mkdir(parents=True)
+    mine.write_bytes(b"the user's own scene\n")
+    notes.write_text("the user's notes\n")
+    export = ["sim", "export-habitat", "--kind", "vln", "--count", "1", "--out", str(root)]
+    for force in ([], ["--force"]):
+        one_line_error(navprobe(*export, *force), 2, f"{mine} was not written by navprobe",
+                       "move it away")  # fmt: skip
+        assert mine.read_bytes() == b"the user's own scene\n"
+    mine.unlink()  # a name the export does not write: the folder is not empty, and with
+    # --force that file stays
+    one_line_error(navprobe(*export), 2, f"{house} is not empty (notes.txt)", "--force")
+    assert navprobe(*export, "--force").returncode == 0
+    assert notes.read_text() == "the user's notes\n" and mine.stat().st_size > 1000
+    again = navprobe("sim", "export-habitat", "--kind", "objectnav", "--count", "1",
+                     "--out", str(root))  # another kind shares the root's houses  # fmt: skip
+    assert again.returncode == 0, again.stderr

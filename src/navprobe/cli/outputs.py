@@ -94,6 +94,21 @@ EVAL = Outputs("eval", ("results.jsonl", "results.jsonl.torn", "results.corrupt.
                (*CACHE, "query_labels.jsonl"), "results.jsonl",
                recognizes=written_by_navprobe)  # fmt: skip
 EPISODES = Outputs("sim episodes", ("*.json.gz", "content"))
+
+
+def _scene_written_before_manifests(folder: Path) -> bool:
+    """A house's scene folder export-habitat wrote before folders had manifests: only
+    its scene files, named after the folder."""
+    from navprobe.sim.habitat_scene import SCENE_FILES
+
+    names = {p.name for p in folder.iterdir()}
+    return bool(names) and names <= {folder.name + suffix for suffix in SCENE_FILES}
+
+
+# a house's scene folder of a Habitat data root; the kinds exported to one root share
+# their houses, so an export replaces the scene files an earlier one wrote
+SCENE = Outputs("sim export-habitat", ("*.glb", "*.stage_config.json", "*.semantic.txt"),
+                derived=True, recognizes=_scene_written_before_manifests)  # fmt: skip
 RENDER = Outputs("sim render", ("panorama_*.png", "plan.png"))
 ORACLE = Outputs("sim oracle", ("start_panorama_*.png", "route.png"))
 REPORT = Outputs(

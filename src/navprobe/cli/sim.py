@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from contextlib import ExitStack
 from pathlib import Path
 
 import typer
@@ -91,7 +92,10 @@ def export_habitat(
             eps.append(ep)
             bar.advance(task)
         houses = bar.add_task("house scenes", total=len({e.scene_id for e in eps}))
-        paths = habitat_export.export(kind, eps, out, split, lambda _: bar.advance(houses))
+        with ExitStack() as scenes:  # each house's folder claimed as the episodes' is
+            for scene in habitat_export.scene_folders(eps, out):
+                scenes.enter_context(outputs.claimed(scene, outputs.SCENE, force))
+            paths = habitat_export.export(kind, eps, out, split, lambda _: bar.advance(houses))
     scenes = [p for p in paths if p.name.endswith(".stage_config.json")]
     console.print(f"wrote {len(scenes)} house scenes under {out / habitat_export.SCENES_DIR}")
     for p in paths:
@@ -127,7 +131,6 @@ def scenarios(
     if not split or not all(c.isalnum() or c in "-_" for c in split):
         raise fail(f"--split must be a name of letters, digits, - and _, got {split!r}")
     import dataclasses
-    from contextlib import ExitStack
 
     from navprobe.episodes import write_objectnav_dataset, write_vln_dataset
     from navprobe.sim.scenarios import scenario_set

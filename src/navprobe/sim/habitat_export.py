@@ -108,6 +108,13 @@ def export(
     return written + write(eps, folder, split)
 
 
+def scene_folders(episodes: Iterable[EpisodeSpec], root: Path) -> list[Path]:
+    """The folder under the data root `root` that `export` writes each house of
+    `episodes` to, once per house, in the order written."""
+    return [root / SCENES_DIR / spec.scene_id for spec in _houses([as_exported(e)
+                                                                   for e in episodes])]  # fmt: skip
+
+
 def _houses(eps: list[EpisodeSpec]) -> Iterator[HouseSpec]:
     seen: set[HouseSpec] = set()
     for e in eps:

@@ -247,17 +247,22 @@ def stage_config(name: str) -> dict:
     }
 
 
+SCENE_FILES = (".glb", ".semantic.glb", ".semantic.txt", ".stage_config.json")  # `{name}<this>`
+
+
 def write_scene(house: House, folder: Path, name: str) -> list[Path]:
-    """Write `{name}.glb` and `{name}.stage_config.json` in
-    `folder` (created); returns the paths written."""
+    """Write the house's scene files (`{name}` + each of `SCENE_FILES`: the render and
+    semantic meshes, the semantic table and the stage config) in `folder` (created);
+    returns the paths written."""
     folder.mkdir(parents=True, exist_ok=True)
     boxes = habitat_boxes(house)
-    files = {
-        f"{name}.glb": gltf.glb_bytes(render_primitives(boxes), name),
-        f"{name}.semantic.glb": gltf.glb_bytes(semantic_primitives(boxes), name),
-        f"{name}.semantic.txt": semantic_text(boxes).encode(),
-        f"{name}.stage_config.json": (json.dumps(stage_config(name), indent=2) + "\n").encode(),
-    }
+    data = (
+        gltf.glb_bytes(render_primitives(boxes), name),
+        gltf.glb_bytes(semantic_primitives(boxes), name),
+        semantic_text(boxes).encode(),
+        (json.dumps(stage_config(name), indent=2) + "\n").encode(),
+    )
+    files = {name + suffix: d for suffix, d in zip(SCENE_FILES, data, strict=True)}
     written = []
     for file_name, data in files.items():
         path = folder / file_name
