@@ -231,6 +231,9 @@ def test_export_habitat_never_claims_a_users_file_in_a_house_scene_folder(tmp_pa
     one_line_error(navprobe(*export), 2, f"{house} is not empty (notes.txt)", "--force")
     assert navprobe(*export, "--force").returncode == 0
     assert notes.read_text() == "the user's notes\n" and mine.stat().st_size > 1000
+    notes.unlink()
+    (house / ".navprobe.json").unlink()  # as an export from before manifests left it
+    assert navprobe(*export, "--force").returncode == 0  # recognised as navprobe's files
     again = navprobe("sim", "export-habitat", "--kind", "objectnav", "--count", "1",
                      "--out", str(root))  # another kind shares the root's houses  # fmt: skip
     assert again.returncode == 0, again.stderr

@@ -101,7 +101,7 @@ def _scene_written_before_manifests(folder: Path) -> bool:
     its scene files, named after the folder."""
     from navprobe.sim.habitat_scene import SCENE_FILES
 
-    names = {p.name for p in folder.iterdir()}
+    names = {p.name for p in folder.iterdir() if not _bookkeeping(p.name)}
     return bool(names) and names <= {folder.name + suffix for suffix in SCENE_FILES}
 
 
