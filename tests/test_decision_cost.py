@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from navprobe.core.camera import CameraConfig, backproject, backproject_pixels, project
+from navprobe.core.camera import backproject, backproject_pixels, project
 from navprobe.core.geometry import forward_vector
 from navprobe.core.observation import View
 from navprobe.drawing.marks import labelled_box, labelled_square, numbered_circle, polyline
-from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.config import FssConfig
 from navprobe.mapping.fss import CandidateSearch, _walk_back, sample_candidates
 from navprobe.mapping.grid import FloorGrid, _traversable
@@ -45,30 +44,14 @@ from navprobe.mapping.rays import RaySweep, reach_per_bin, swept_cells
 from navprobe.mapping.skeleton import _lexsort3
 from navprobe.mapping.visibility import visible_pixels
 from navprobe.perception.detector import SensorDetector, instance_pixels
-from navprobe.perception.panorama import capture_panorama
 from navprobe.perception.projection import pixels_position
-from navprobe.sim.episodes import iter_episodes
+from route_panoramas import route_panoramas
 
 
 @pytest.fixture(scope="module")
 def panoramas():
     """Panoramas (320x180) along the first moves of a VLN and an ObjectNav episode."""
-    env = BuiltinEnv(camera=CameraConfig(width=320, height=180))
-    out = []
-    try:
-        for kind in ("vln", "objectnav"):
-            episode = next(iter_episodes(kind, 1, 11))
-            env.reset(episode)
-            out.append(capture_panorama(env))
-            for goal in episode.reference_path[1:3] if episode.reference_path else []:
-                env.move_to(tuple(goal), 40)
-                out.append(capture_panorama(env))
-            if kind == "objectnav":
-                env.turn(45)
-                out.append(capture_panorama(env))
-    finally:
-        env.close()
-    return out
+    return [p for kind in route_panoramas(11) for p in kind]
 
 
 def reference_integrate(occupancy: OccupancyMap, view: View, agent_pose) -> None:

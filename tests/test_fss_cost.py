@@ -10,41 +10,25 @@ import pickle
 import numpy as np
 import pytest
 
-from navprobe.core.camera import CameraConfig
-from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.config import FssConfig
 from navprobe.mapping.fss import CandidateSearch, _crowded, _visible_each, _walk_back
 from navprobe.mapping.occupancy import OccupancyMap
 from navprobe.mapping.planner import Planner
 from navprobe.mapping.skeleton import skeleton_points
 from navprobe.mapping.visibility import visible_pixels
-from navprobe.perception.panorama import capture_panorama
-from navprobe.sim.episodes import iter_episodes
+from route_panoramas import route_panoramas
 
 
 @pytest.fixture(scope="module")
 def places():
     """(map, panorama, earlier poses) at the first three places of a VLN episode and two
     of an ObjectNav one (320x180 views), each map holding its episode's panoramas so far."""
-    env = BuiltinEnv(camera=CameraConfig(width=320, height=180))
     out = []
-    try:
-        for kind in ("vln", "objectnav"):
-            episode = next(iter_episodes(kind, 1, 11))
-            env.reset(episode)
-            panoramas = [capture_panorama(env)]
-            for goal in episode.reference_path[1:3] if episode.reference_path else []:
-                env.move_to(tuple(goal), 40)
-                panoramas.append(capture_panorama(env))
-            if kind == "objectnav":
-                env.turn(45)
-                panoramas.append(capture_panorama(env))
-            occupancy = OccupancyMap()
-            for k, pano in enumerate(panoramas):
-                occupancy.integrate_views(pano.views, pano.pose)
-                out.append((_copy(occupancy), pano, [p.pose.position for p in panoramas[:k]]))
-    finally:
-        env.close()
+    for panoramas in route_panoramas(11):
+        occupancy = OccupancyMap()
+        for k, pano in enumerate(panoramas):
+            occupancy.integrate_views(pano.views, pano.pose)
+            out.append((_copy(occupancy), pano, [p.pose.position for p in panoramas[:k]]))
     return out
 
 

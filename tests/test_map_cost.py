@@ -12,36 +12,22 @@ import cv2
 import numpy as np
 import pytest
 
-from navprobe.core.camera import CameraConfig, backproject
+from navprobe.core.camera import backproject
 from navprobe.core.observation import MoveFrame, View
-from navprobe.envs.builtin import BuiltinEnv
 from navprobe.mapping.config import MapConfig
 from navprobe.mapping.grid import FloorGrid
 from navprobe.mapping.occupancy import OccupancyMap, _cut, _observations
 from navprobe.mapping.rays import RaySweep, reach_per_bin
 from navprobe.memory.records import SPARE_BUFFERS, RecordStore
 from navprobe.perception.detector import SensorDetector, instance_pixels
-from navprobe.perception.panorama import capture_panorama
 from navprobe.perception.projection import near_pixels, pixels_position
-from navprobe.sim.episodes import iter_episodes
+from route_panoramas import route_panoramas
 
 
 @pytest.fixture(scope="module")
 def panoramas():
     """Panoramas (320x180) along the first moves of a VLN and an ObjectNav episode."""
-    env = BuiltinEnv(camera=CameraConfig(width=320, height=180))
-    out = []
-    try:
-        for kind in ("vln", "objectnav"):
-            episode = next(iter_episodes(kind, 1, 12))
-            env.reset(episode)
-            out.append(capture_panorama(env))
-            for goal in episode.reference_path[1:3] if episode.reference_path else []:
-                env.move_to(tuple(goal), 40)
-                out.append(capture_panorama(env))
-    finally:
-        env.close()
-    return out
+    return [p for kind in route_panoramas(12, turn=False) for p in kind]
 
 
 # -- the plain computations ------------------------------------------------------------------
