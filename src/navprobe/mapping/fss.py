@@ -90,7 +90,6 @@ class CandidateSearch:
                                                   extra_traversable)  # fmt: skip
         self._anchors = _anchors(self._grid, trav, occupancy, self.cfg, self._planner.distance)
         self._found: list[Candidate | None] | None = None  # each anchor's walked-back point
-        self._seen: dict[bytes, tuple] = {}  # walk-back points (bytes) -> their visibility
 
     def candidates(self, visited_nodes: Mapping[str, Sequence[float]] | None = None,
                    ) -> list[Candidate]:  # fmt: skip
@@ -117,10 +116,10 @@ class CandidateSearch:
             cfg, paths = self.cfg, self._paths()
             walks = [None if p is None else _walk_points(p, cfg) for p in paths]
             points = [w[1] for w in walks if w is not None]
-            self._seen.update(_visible_each(points, self._views, cfg.depth_tolerance_m))
+            seen = _visible_each(points, self._views, cfg.depth_tolerance_m)  # by their bytes
             self._found = [
                 None if p is None
-                else _walk_back(p, self._views, self._agent, a.source, cfg, self._seen, w)
+                else _walk_back(p, self._views, self._agent, a.source, cfg, seen, w)
                 for p, w, a in zip(paths, walks, self._anchors, strict=True)
             ]  # fmt: skip
         return self._found
