@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from importlib.util import find_spec
 from pathlib import Path
 
 import pytest
@@ -66,7 +67,8 @@ def test_sigkill_during_a_run_then_a_restart_runs_every_episode_exactly_once(tmp
         (["--dataset", "builtin:vln:3", "--detector", "owl"], "--detector"),
         (["--dataset", "builtin:vln:3", "--env-timeout", "0"], "--env-timeout"),
         (["--dataset", "builtin:vln:3", "--executor", "ray", "--ray-address", "127.0.0.1:9"],
-         "127.0.0.1:9"),
+         # an unreachable address, or the missing extra where Ray is not installed
+         "127.0.0.1:9" if find_spec("ray") else "pip install 'navprobe[ray]'"),
     ],
 )  # fmt: skip
 def test_bad_input_is_one_line_and_exit_code_2(tmp_path, args, message):
