@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from navprobe.core.observation import Detection, View
-from navprobe.perception.projection import FAR_SHARE, box_mask, pixels_position, region_position
+from navprobe.perception.projection import box_mask, near_pixels, pixels_position, region_position
 
 
 class Detector(Protocol):
@@ -71,7 +71,7 @@ class SensorDetector:
         area = len(vs) / view.segmentation.size
         if area < self.min_area or rng.uniform() < self.miss_rate:
             return None
-        seen = view.depth[vs, us] < view.max_depth * FAR_SHARE  # near_pixels, at these only
+        seen = near_pixels(view, (vs, us))
         position = pixels_position(view, vs[seen], us[seen])
         if position is None:
             return None

@@ -19,9 +19,11 @@ MAX_POINTS = 2000  # pixels back-projected per region (evenly subsampled)
 Position = tuple[float, float, float]
 
 
-def near_pixels(view: View) -> np.ndarray:
-    """(H, W) bool: pixels whose depth is nearer than the view's far limit."""
-    return view.depth < view.max_depth * FAR_SHARE
+def near_pixels(view: View, pixels: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Whether a pixel's depth is nearer than the view's far limit: (H, W) bool, or (N,)
+    bool at the `pixels` (rows, columns) when given."""
+    depth = view.depth if pixels is None else view.depth[pixels]
+    return depth < view.max_depth * FAR_SHARE
 
 
 def box_mask(view: View, box: tuple[int, int, int, int]) -> np.ndarray:
